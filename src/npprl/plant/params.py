@@ -1,0 +1,219 @@
+"""Plant parameters: one frozen, typed structure with units and a note per field.
+
+Defaults describe a Westinghouse 3-loop PWR after bubble creation in the pressurizer (see
+``docs/plant-model.md``). Every field is overridable, from Python or from a TOML file::
+
+    params = PlantParams.from_toml("my-plant.toml")
+    params = PlantParams().replace(decay_heat_w=4e6)
+
+Units ride in the field names. Pressures at this public edge are kg/cm² absolute, as in the
+paper; everything else is SI.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Self
+
+import numpy as np
+from numpy.typing import NDArray
+
+KGCM2_TO_PA = 98_066.5
+"""1 kg/cm² in Pa (exact, by the definition of the kilogram-force)."""
+
+
+def _p(default: float, unit: str, note: str, *, minimum: float = 0.0, strict: bool = False) -> Any:
+    return field(
+        default=default,
+        metadata={"unit": unit, "note": note, "minimum": minimum, "strict": strict},
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class PlantParams:
+    """Physical parameters of one plant. Construction checks that each value is admissible."""
+
+    pzr_volume_m3: float = _p(37.0, "m³", "pressurizer volume (about 1,300 ft³)", strict=True)
+    rcs_volume_m3: float = _p(
+        230.0, "m³", "RCS loops, vessel and RHR loop, without the PZR", strict=True
+    )
+    metal_heat_capacity_j_per_k: float = _p(
+        0.5e9, "J/K", "effective metal heat capacity in contact with the coolant", strict=True
+    )
+    rcp_heat_w: float = _p(15e6, "W", "RCP heat into the coolant (three pumps in cold water)")
+    decay_heat_w: float = _p(2e6, "W", "core decay heat (long outage)")
+    heater_proportional_w: float = _p(414e3, "W", "proportional heater bank at full power")
+    heater_backup_w: float = _p(1380e3, "W", "three backup banks of 460 kW")
+    backup_heaters_on: bool = field(
+        default=True,
+        metadata={"unit": "-", "note": "backup banks energised (on during heat-up)"},
+    )
+    charging_max_kg_s: float = _p(12.0, "kg/s", "charging flow at a fully open valve")
+    letdown_max_kg_s: float = _p(
+        12.0, "kg/s", "letdown flow at a fully open valve and the reference pressure"
+    )
+    letdown_ref_pressure_kgcm2: float = _p(
+        25.0, "kg/cm²", "pressure at which letdown_max_kg_s is reached", strict=True
+    )
+    vct_pressure_kgcm2: float = _p(2.0, "kg/cm²", "volume control tank back-pressure")
+    spray_max_kg_s: float = _p(6.0, "kg/s", "spray flow at a fully open valve (effective)")
+    spray_bypass_kg_s: float = _p(0.1, "kg/s", "continuous bypass spray")
+    rhr_ua_w_per_k: float = _p(0.29e6, "W/K", "RHR Hx effective epsilon*W*c_p at full Hx flow")
+    ccw_temperature_c: float = _p(35.0, "°C", "component cooling water temperature", minimum=0.0)
+    charging_temperature_c: float = _p(50.0, "°C", "charging water temperature", minimum=10.0)
+    rcs_loss_ua_w_per_k: float = _p(3e3, "W/K", "RCS heat loss to containment")
+    ambient_temperature_c: float = _p(30.0, "°C", "containment temperature", minimum=0.0)
+    pzr_loss_ua_w_per_k: float = _p(0.3e3, "W/K", "PZR heat loss (about 60 kW at 230 °C)")
+    interface_condensation_w_per_k: float = _p(
+        3e3, "W/K", "steam condensation on subcooled upper liquid"
+    )
+    surge_mixing_time_s: float = _p(
+        1800.0, "s", "time constant of surge water mixing into the upper liquid", strict=True
+    )
+    valve_step: float = _p(
+        0.0376,
+        "-",
+        "charging/letdown travel of one 1-s toggle press (fraction of stroke)",
+        strict=True,
+    )
+    direct_device_rate_per_s: float = _p(
+        math.inf, "1/s", "stroke-rate limit of heater, RHR Hx and spray (inf: off)", strict=True
+    )
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "backup_heaters_on":
+                if not isinstance(value, bool):
+                    raise TypeError(f"PlantParams.{f.name} must be a bool, got {value!r}")
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise TypeError(f"PlantParams.{f.name} must be a number, got {value!r}")
+            unit, minimum = f.metadata["unit"], f.metadata["minimum"]
+            if math.isnan(value) or (value == math.inf and f.name != "direct_device_rate_per_s"):
+                raise ValueError(f"PlantParams.{f.name} = {value} is not a finite number")
+            if f.metadata["strict"] and not value > minimum:
+                raise ValueError(f"PlantParams.{f.name} = {value} {unit}: must be > {minimum}")
+            if value < minimum:
+                raise ValueError(f"PlantParams.{f.name} = {value} {unit}: must be >= {minimum}")
+        if self.valve_step > 1.0:
+            raise ValueError(f"PlantParams.valve_step = {self.valve_step}: must be in (0, 1]")
+        if self.letdown_ref_pressure_kgcm2 <= self.vct_pressure_kgcm2:
+            raise ValueError(
+                f"PlantParams.letdown_ref_pressure_kgcm2 = {self.letdown_ref_pressure_kgcm2} "
+                f"must exceed vct_pressure_kgcm2 = {self.vct_pressure_kgcm2}"
+            )
+
+    def replace(self, **changes: Any) -> Self:
+        """A copy with some fields changed (validated like a new instance)."""
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            raise ValueError(f"unknown PlantParams field(s): {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Self:
+        """Build from a mapping of field names; unknown names are an error."""
+        unknown = set(data) - {f.name for f in fields(cls)}
+        if unknown:
+            allowed = ", ".join(f.name for f in fields(cls))
+            raise ValueError(f"unknown PlantParams field(s) {sorted(unknown)}; allowed: {allowed}")
+        return cls(**data)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Self:
+        """Load from a TOML file: top-level keys, or a ``[plant]`` table."""
+        with Path(path).open("rb") as fh:
+            data = tomllib.load(fh)
+        return cls.from_dict(data.get("plant", data))
+
+    def to_dict(self) -> dict[str, float | bool]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def to_toml(self) -> str:
+        """The parameters as a ``[plant]`` TOML table (round-trips through from_toml)."""
+        lines = ["[plant]"]
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool):
+                text = "true" if value else "false"
+            elif value == math.inf:
+                text = "inf"
+            else:
+                text = repr(float(value))
+            lines.append(f"{f.name} = {text}  # [{f.metadata['unit']}] {f.metadata['note']}")
+        return "\n".join(lines) + "\n"
+
+    @classmethod
+    def table(cls) -> list[tuple[str, str, str, str]]:
+        """(name, default, unit, note) for every field: the docs' parameter table."""
+        default = cls()
+        return [
+            (f.name, str(getattr(default, f.name)), f.metadata["unit"], f.metadata["note"])
+            for f in fields(cls)
+        ]
+
+
+# Column layout of the per-plant parameter matrix used by the numerical kernel (SI units).
+(
+    K_VPZR,
+    K_VRCS,
+    K_CMETAL,
+    K_QRCP,
+    K_QDECAY,
+    K_QPROP,
+    K_QBACKUP,
+    K_WCH,
+    K_WLD,
+    K_PREF,
+    K_PVCT,
+    K_WSP,
+    K_WBYP,
+    K_UARHR,
+    K_TCCW,
+    K_TCH,
+    K_UALOSS,
+    K_TAMB,
+    K_UAPZR,
+    K_KINT,
+    K_TAUMIX,
+    K_VSTEP,
+    K_RATE,
+) = range(23)
+N_PARAM_COLUMNS = 23
+
+
+def params_matrix(params: list[PlantParams]) -> NDArray[np.float64]:
+    """Pack a list of parameter sets into the kernel's (n, N_PARAM_COLUMNS) SI matrix."""
+    out = np.empty((len(params), N_PARAM_COLUMNS))
+    for i, p in enumerate(params):
+        out[i] = (
+            p.pzr_volume_m3,
+            p.rcs_volume_m3,
+            p.metal_heat_capacity_j_per_k,
+            p.rcp_heat_w,
+            p.decay_heat_w,
+            p.heater_proportional_w,
+            p.heater_backup_w if p.backup_heaters_on else 0.0,
+            p.charging_max_kg_s,
+            p.letdown_max_kg_s,
+            p.letdown_ref_pressure_kgcm2 * KGCM2_TO_PA,
+            p.vct_pressure_kgcm2 * KGCM2_TO_PA,
+            p.spray_max_kg_s,
+            p.spray_bypass_kg_s,
+            p.rhr_ua_w_per_k,
+            p.ccw_temperature_c,
+            p.charging_temperature_c,
+            p.rcs_loss_ua_w_per_k,
+            p.ambient_temperature_c,
+            p.pzr_loss_ua_w_per_k,
+            p.interface_condensation_w_per_k,
+            p.surge_mixing_time_s,
+            p.valve_step,
+            p.direct_device_rate_per_s,
+        )
+    return out
