@@ -20,11 +20,14 @@ from npprl.plant import SNAPSHOTS, Plant
 
 
 def measure(n: int, seconds: int, substeps: int, repeat: int) -> tuple[float, float]:
-    """(plant-seconds per wall-second, fraction of plants still valid) for a batch of n."""
+    """(plant-seconds per wall-second, fraction of plants still valid) for a batch of n.
+
+    Only seconds actually simulated count: a plant frozen after leaving the model's
+    validity (random setpoints can fill a 90%-level PZR solid) adds nothing."""
     rng = np.random.default_rng(0)
     actions = rng.uniform(0.2, 0.8, size=(seconds // 60, n, 5))
     names = [list(SNAPSHOTS)[i % 3] for i in range(n)]
-    best = float("inf")
+    best = 0.0
     valid = 0.0
     plant = Plant(n_plants=n, seed=0, substeps=substeps)
     plant.reset_snapshot(names)
@@ -35,9 +38,10 @@ def measure(n: int, seconds: int, substeps: int, repeat: int) -> tuple[float, fl
         start = time.perf_counter()
         for a in actions:
             plant.step(a, seconds=60)
-        best = min(best, time.perf_counter() - start)
+        rate = float(plant.time_s.sum()) / (time.perf_counter() - start)
+        best = max(best, rate)
         valid = float(plant.valid.mean())
-    return n * (seconds // 60) * 60 / best, valid
+    return best, valid
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -152,8 +152,14 @@ class PlantParams:
     def table(cls) -> list[tuple[str, str, str, str]]:
         """(name, default, unit, note) for every field: the docs' parameter table."""
         default = cls()
+
+        def text(value: float | bool) -> str:
+            if isinstance(value, bool) or not math.isfinite(value) or abs(value) < 1e4:
+                return str(value)
+            return f"{value:,.0f}"
+
         return [
-            (f.name, str(getattr(default, f.name)), f.metadata["unit"], f.metadata["note"])
+            (f.name, text(getattr(default, f.name)), f.metadata["unit"], f.metadata["note"])
             for f in fields(cls)
         ]
 
