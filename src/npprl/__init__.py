@@ -1,3 +1,9 @@
 """npprl: deep-reinforcement-learning operators for nuclear power plant operations."""
 
+from npprl.registration import ENV_ID, register
+
 __version__ = "0.1.0"
+
+register()
+
+__all__ = ["ENV_ID", "__version__", "register"]

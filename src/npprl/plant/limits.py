@@ -65,6 +65,9 @@ class Violation(IntEnum):
         return None if self is Violation.NONE else self.name.lower()
 
 
+_LEVEL_LOW, _LEVEL_HIGH, _PT_LOW, _PT_HIGH = (int(v) for v in list(Violation)[1:])
+
+
 def pt_bounds(temperature_c: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(lower, upper) allowed pressure [kg/cm²] at RCS temperature [°C]."""
     t = np.asarray(temperature_c, dtype=np.float64)
@@ -81,8 +84,8 @@ def violation(
     v = np.asarray(level_pct, dtype=np.float64)
     lower, upper = pt_bounds(temperature_c)
     code = np.zeros(np.broadcast(p, v, lower).shape, dtype=np.int8)
-    code = np.where(p > upper, Violation.PT_HIGH, code)
-    code = np.where(p < lower, Violation.PT_LOW, code)
-    code = np.where(v > LEVEL_MAX_PCT, Violation.LEVEL_HIGH, code)
-    code = np.where(v < LEVEL_MIN_PCT, Violation.LEVEL_LOW, code)
-    return code.astype(np.int8)
+    code[p > upper] = _PT_HIGH
+    code[p < lower] = _PT_LOW
+    code[v > LEVEL_MAX_PCT] = _LEVEL_HIGH
+    code[v < LEVEL_MIN_PCT] = _LEVEL_LOW
+    return code

@@ -1,0 +1,353 @@
+"""The batched heat-up MDP over N plants: the one implementation behind the single
+environment, the Gymnasium vector environment and the SB3 VecEnv.
+
+Each sub-environment has its own random generator, so sub-environment i of a batch seeded s
+gives exactly the episodes of a single environment seeded s + i.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from npprl.envs import mdp
+from npprl.plant import DEFAULT_DEVICES, DEVICES, SNAPSHOTS, Plant, PlantParams, Violation
+from npprl.plant.plant import PAPER_PRESSURE_RANGE_KGCM2, PAPER_TEMPERATURE_C
+
+AGENT_STEP_S = 60
+"""Plant seconds per agent step (the paper's N = 60 s)."""
+RESET_OPTIONS = ("initial_condition", "target", "plant_params", "target_schedule")
+STATE_KEYS = ("pressure_kgcm2", "level_pct", "temperature_c")
+TRACE_COLUMNS = (
+    "time_s",
+    "pressure_kgcm2",
+    "level_pct",
+    "temperature_c",
+    *DEVICES,
+    "target_pressure_kgcm2",
+    "target_level_pct",
+    "target_temperature_c",
+    *(f"reward_{t}" for t in mdp.REWARD_TERMS),
+)
+
+
+@dataclass(frozen=True)
+class HeatupConfig:
+    """Construction arguments of the environment (all optional)."""
+
+    observe_devices: bool = False
+    """Append the five actual device positions to ``observation``."""
+    target_sampler: mdp.TargetSampler = field(default_factory=mdp.TargetSampler)
+    """Where random targets come from (default: the paper's ranges)."""
+    plant_params: PlantParams = field(default_factory=PlantParams)
+    """Parameters of the plant; ``reset(options={"plant_params": {...}})`` overrides them
+    for one episode."""
+    substeps: int = 1
+    """Numerical sub-steps per plant second."""
+
+    @property
+    def observation_size(self) -> int:
+        return len(mdp.FEATURES) + (len(DEVICES) if self.observe_devices else 0)
+
+
+def _number(name: str, value: Any, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} = {value!r} is not a number; allowed range [{lo}, {hi}]")
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ValueError(f"{name} = {value}: allowed range is [{lo}, {hi}]")
+    return float(value)
+
+
+def check_target(target: Any) -> dict[str, float]:
+    """A complete target mapping, validated (ValueError with the allowed range)."""
+    if not isinstance(target, Mapping):
+        raise ValueError(f"target must be a mapping with keys {STATE_KEYS}, got {target!r}")
+    missing = [k for k in mdp.TARGET_KEYS if k not in target]
+    extra = [k for k in target if k not in mdp.TARGET_KEYS]
+    if missing or extra:
+        raise ValueError(
+            f"target keys: missing {missing}, unknown {extra}; need exactly {list(mdp.TARGET_KEYS)}"
+        )
+    problem = mdp.target_problem(*(target[k] for k in mdp.TARGET_KEYS))
+    if problem:
+        raise ValueError(f"target refused: {problem}")
+    return {k: float(target[k]) for k in mdp.TARGET_KEYS}
+
+
+class HeatupCore:
+    """N heat-up episodes stepped together."""
+
+    def __init__(self, num_envs: int, config: HeatupConfig | None = None) -> None:
+        self.config = config or HeatupConfig()
+        self.n = int(num_envs)
+        self.plant = Plant(self.n, params=self.config.plant_params, substeps=self.config.substeps)
+        self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
+        self.targets = np.zeros((self.n, 3))
+        self.previous = np.zeros((self.n, 3))
+        self.schedules: list[list[tuple[float, dict[str, float]]]] = [[] for _ in range(self.n)]
+        self.action_clip_count = np.zeros(self.n, dtype=np.int64)
+        self.trace: list[list[NDArray[np.float64]]] | None = None
+        """Per-env per-second rows (TRACE_COLUMNS) of the last step, when enabled."""
+        self._now: _Now | None = None
+
+    # ------------------------------------------------------------------------ reset
+    def reset_one(
+        self, i: int, rng: np.random.Generator, options: Mapping[str, Any] | None
+    ) -> None:
+        """Start a new episode in sub-environment i, drawing from ``rng`` (kept for it)."""
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(RESET_OPTIONS)}")
+        self.rngs[i] = rng
+        overrides = options.get("plant_params") or {}
+        if not isinstance(overrides, Mapping):
+            raise ValueError(
+                f"plant_params must be a mapping of PlantParams fields, got {overrides!r}"
+            )
+        self.plant.set_params(self.config.plant_params.replace(**overrides), indices=[i])
+        self._initial_condition(i, rng, options.get("initial_condition"))
+        target = options.get("target")
+        self.targets[i] = list(
+            (
+                check_target(target)
+                if target is not None
+                else self.config.target_sampler.sample(rng)
+            ).values()
+        )
+        self.schedules[i] = self._schedule(options.get("target_schedule"))
+        self._now = None
+        self.previous[i] = self.values()[i]
+        self.action_clip_count[i] = 0
+
+    def _initial_condition(self, i: int, rng: np.random.Generator, ic: Any) -> None:
+        if ic is None:
+            ic = list(SNAPSHOTS)[int(rng.integers(len(SNAPSHOTS)))]
+        if isinstance(ic, str):
+            if ic not in SNAPSHOTS:
+                raise ValueError(
+                    f"initial_condition {ic!r}: use one of {sorted(SNAPSHOTS)} "
+                    "or a mapping with pressure_kgcm2, level_pct, temperature_c"
+                )
+            devices = np.array(DEFAULT_DEVICES)
+            devices[:2] = rng.uniform(0.0, 1.0, 2)
+            self.plant.reset(
+                level_pct=SNAPSHOTS[ic],
+                pressure_kgcm2=rng.uniform(*PAPER_PRESSURE_RANGE_KGCM2),
+                temperature_c=PAPER_TEMPERATURE_C,
+                devices=devices,
+                indices=[i],
+            )
+            return
+        if not isinstance(ic, Mapping):
+            raise ValueError(f"initial_condition must be a snapshot name or a mapping, got {ic!r}")
+        allowed = {*STATE_KEYS, "devices", "steady"}
+        unknown = sorted(set(ic) - allowed)
+        missing = [k for k in STATE_KEYS if k not in ic]
+        if unknown or missing:
+            raise ValueError(
+                f"initial_condition keys: missing {missing}, unknown {unknown}; "
+                f"allowed {sorted(allowed)}"
+            )
+        steady = ic.get("steady", False)
+        if not isinstance(steady, bool):
+            raise ValueError(f"initial_condition steady = {steady!r}: must be true or false")
+        state = {k: ic[k] for k in STATE_KEYS}
+        if steady:
+            if ic.get("devices") is not None:
+                raise ValueError(
+                    "initial_condition: give devices or steady=True, not both "
+                    "(a steady state chooses its own device positions)"
+                )
+            result = self.plant.settle(**state, indices=[i])
+            if not result.feasible[0]:
+                raise ValueError(
+                    f"initial_condition {state} cannot be held steady: devices "
+                    f"would need to leave [0, 1] (clipped: {result.devices[0]})"
+                )
+        else:
+            self.plant.reset(**state, devices=ic.get("devices"), indices=[i])
+
+    @staticmethod
+    def _schedule(schedule: Any) -> list[tuple[float, dict[str, float]]]:
+        if schedule is None:
+            return []
+        if not isinstance(schedule, Sequence):
+            raise ValueError(
+                f"target_schedule must be a list of (time_s, target), got {schedule!r}"
+            )
+        out = []
+        for entry in schedule:
+            if not (isinstance(entry, Sequence) and len(entry) == 2):
+                raise ValueError(f"target_schedule entry {entry!r}: need (time_s, target)")
+            out.append(
+                (_number("target_schedule time_s", entry[0], 0.0, 1e9), check_target(entry[1]))
+            )
+        return sorted(out, key=lambda e: e[0])
+
+    def set_target(self, i: int, **target: float) -> None:
+        """Change some or all of sub-environment i's target now (validated as a whole)."""
+        unknown = sorted(set(target) - set(mdp.TARGET_KEYS))
+        if unknown:
+            raise ValueError(
+                f"set_target: unknown key(s) {unknown}; allowed {list(mdp.TARGET_KEYS)}"
+            )
+        merged = dict(zip(mdp.TARGET_KEYS, self.targets[i].tolist(), strict=True)) | target
+        self.targets[i] = list(check_target(merged).values())
+        self._now = None
+
+    # ------------------------------------------------------------------------- step
+    def step(self, actions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Apply actions in [−1, 1] for 60 s. Returns (reward, terminated)."""
+        a = np.asarray(actions)
+        if a.shape != (self.n, len(DEVICES)):
+            raise ValueError(
+                f"action of shape {a.shape}: expected ({self.n}, {len(DEVICES)})"
+                if self.n > 1
+                else f"action of shape {a.shape}: expected ({len(DEVICES)},)"
+            )
+        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+            raise ValueError(f"action dtype {a.dtype}: must be real numbers in [-1, 1]")
+        a = a.astype(np.float64)
+        finite = np.isfinite(a)
+        if not finite.all():
+            i, j = np.argwhere(~finite)[0]
+            where = f" of env {i}" if self.n > 1 else ""
+            raise ValueError(
+                f"action for {DEVICES[j]}{where} is {a[i, j]}: must be a finite number in [-1, 1]"
+            )
+        outside = (a < -1.0) | (a > 1.0)
+        self.action_clip_count += outside.any(axis=1)
+        setpoints = (np.clip(a, -1.0, 1.0) + 1.0) / 2.0
+        self.previous = self.now().values
+        if self.trace is None:
+            self.plant.step(setpoints, seconds=AGENT_STEP_S)
+        else:
+            self._step_traced(setpoints)
+        self._apply_schedules()
+        self._now = None
+        now = self.now()
+        # the same function of the same float32 goals that HER relabelling calls
+        reward: NDArray[np.float64] = now.terms.sum(axis=-1)
+        terminated = (now.code != _NO_VIOLATION) | ~now.valid
+        return reward, terminated
+
+    def _step_traced(self, setpoints: NDArray[np.float64]) -> None:
+        rows: list[list[NDArray[np.float64]]] = [[] for _ in range(self.n)]
+        for _ in range(AGENT_STEP_S):
+            self.plant.step(setpoints, seconds=1)
+            values = self.values()
+            terms = mdp.reward_terms(mdp.normalize_goal(values), mdp.normalize_goal(self.targets))
+            block = np.column_stack(
+                [self.plant.time_s, values, self.plant.devices, self.targets, terms]
+            )
+            for i in range(self.n):
+                rows[i].append(block[i])
+        self.trace = rows
+
+    def _apply_schedules(self) -> None:
+        t = self.plant.time_s
+        for i, schedule in enumerate(self.schedules):
+            while schedule and schedule[0][0] <= t[i]:
+                _, target = schedule.pop(0)
+                self.targets[i] = list(target.values())
+
+    # ---------------------------------------------------------------------- reading
+    def now(self) -> _Now:
+        """Everything read from the plants at the current time, computed once per change."""
+        if self._now is None:
+            self._now = _Now.read(self)
+        return self._now
+
+    def values(self) -> NDArray[np.float64]:
+        """Raw (P [kg/cm²], V [%], T [°C]) per env, (n, 3)."""
+        p = self.plant
+        return np.column_stack([p.pressure_kgcm2, p.level_pct, p.temperature_c])
+
+    def observation(self) -> dict[str, NDArray[np.float32]]:
+        now = self.now()
+        return {
+            "observation": now.features,
+            "achieved_goal": now.achieved,
+            "desired_goal": now.desired,
+        }
+
+    def infos(self) -> list[dict[str, Any]]:
+        """The documented info dict of every sub-environment (after a step or a reset)."""
+        now = self.now()
+        terms = now.terms.tolist()
+        values = now.values.tolist()
+        devices = now.devices.tolist()
+        targets = self.targets.tolist()
+        time_s = self.plant.time_s.tolist()
+        rate = now.heatup_rate.tolist()
+        valid = now.valid.tolist()
+        success = (now.met.all(axis=1) & (now.code == _NO_VIOLATION)).tolist()
+        met_list = now.met.tolist()
+        labels = [_LABELS[int(c)] for c in now.code]
+        out = []
+        for i in range(self.n):
+            out.append(
+                {
+                    "pressure_kgcm2": values[i][0],
+                    "level_pct": values[i][1],
+                    "temperature_c": values[i][2],
+                    "target": dict(zip(mdp.TARGET_KEYS, targets[i], strict=True)),
+                    "devices": dict(zip(DEVICES, devices[i], strict=True)),
+                    "objectives_met": dict(zip(mdp.OBJECTIVES, met_list[i], strict=True)),
+                    "violation": labels[i],
+                    "time_s": time_s[i],
+                    "heatup_rate_c_per_h": rate[i],
+                    "reward_terms": dict(zip(mdp.REWARD_TERMS, terms[i], strict=True)),
+                    "is_success": success[i],
+                    "plant_valid": valid[i],
+                }
+            )
+        return out
+
+
+_LABELS = {int(v): v.label for v in Violation}
+_NO_VIOLATION = int(Violation.NONE)
+
+
+@dataclass(frozen=True)
+class _Now:
+    values: NDArray[np.float64]
+    devices: NDArray[np.float64]
+    heatup_rate: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+    features: NDArray[np.float32]
+    achieved: NDArray[np.float32]
+    desired: NDArray[np.float32]
+    met: NDArray[np.bool_]
+    code: NDArray[np.int8]
+    terms: NDArray[np.float64]
+
+    @classmethod
+    def read(cls, core: HeatupCore) -> _Now:
+        values = core.values()
+        devices = core.plant.devices
+        rate = core.plant.heatup_rate_c_per_h
+        feats = mdp.features(values, core.previous, rate)
+        if core.config.observe_devices:
+            feats = np.concatenate([feats, devices.astype(np.float32)], axis=1)
+        achieved = mdp.normalize_goal(values)
+        desired = mdp.normalize_goal(core.targets)
+        met, code = mdp.assess(achieved, desired)
+        return cls(
+            values,
+            devices,
+            rate,
+            core.plant.valid,
+            feats,
+            achieved,
+            desired,
+            met,
+            code,
+            mdp.terms_of(met, code),
+        )

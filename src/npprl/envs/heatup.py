@@ -1,0 +1,207 @@
+"""The heat-up environment: Bae, Kim & Lee (2023)'s multi-objective operation after bubble
+creation, as a goal-conditioned Gymnasium environment."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from npprl.envs import mdp
+from npprl.envs.core import HeatupConfig, HeatupCore
+from npprl.plant import DEVICES, PlantParams
+
+
+def observation_space(config: HeatupConfig) -> spaces.Dict:
+    low, high = mdp.FEATURE_LOW, mdp.FEATURE_HIGH
+    if config.observe_devices:
+        low = np.concatenate([low, np.zeros(len(DEVICES))])
+        high = np.concatenate([high, np.ones(len(DEVICES))])
+    goal = spaces.Box(
+        mdp.GOAL_LOW.astype(np.float32), mdp.GOAL_HIGH.astype(np.float32), dtype=np.float32
+    )
+    return spaces.Dict(
+        {
+            "observation": spaces.Box(
+                low.astype(np.float32), high.astype(np.float32), dtype=np.float32
+            ),
+            "achieved_goal": goal,
+            "desired_goal": goal,
+        }
+    )
+
+
+ACTION_SPACE = spaces.Box(-1.0, 1.0, shape=(len(DEVICES),), dtype=np.float32)
+
+
+class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
+    """
+    ## Description
+    A pressurized-water reactor after bubble creation in the pressurizer (PZR), during the
+    heat-up from cold to hot shutdown. One operator drives five devices to bring PZR
+    pressure, PZR level and RCS average temperature to the targets it is given, inside the
+    pressure–temperature (PT) limit curve and the level limits. Pressure answers in minutes,
+    level in tens of minutes, temperature in hours; every device moves more than one of
+    them. The plant is ``npprl.plant`` (docs/plant-model.md). The MDP is the paper's.
+
+    ## Action Space
+    ``Box(-1, 1, (5,), float32)``; setpoint = (a + 1) / 2, held for 60 s of plant time.
+
+    | index | device | effect |
+    |---|---|---|
+    | 0 | charging flow control valve | level up (toggle controller, 3.76%/s) |
+    | 1 | letdown flow control valve | level down (toggle controller, 3.76%/s) |
+    | 2 | PZR proportional heater | pressure up |
+    | 3 | RHR Hx discharge valve (bypass moves inversely) | temperature down |
+    | 4 | PZR spray valve | pressure down |
+
+    Non-finite actions and wrong shapes raise ValueError; values outside [-1, 1] are clipped.
+
+    ## Observation Space
+    ``Dict`` (Stable-Baselines3's HER contract):
+
+    * ``achieved_goal`` (3,): (P, V, T) now, as (x − c) / h with c = (27.5, 40, 145) and
+      h = (7.5, 20, 35): the paper's target ranges map onto [−1, 1].
+    * ``desired_goal`` (3,): the target, scaled the same way.
+    * ``observation`` (8,) or (13,) with ``observe_devices``:
+
+    | index | feature | scaling |
+    |---|---|---|
+    | 0–2 | change of P, V, T over the last 60 s | / (1 kg/cm², 1 %, 0.5 °C) |
+    | 3 | RCS heat-up rate over the last hour | / 55 °C/h |
+    | 4 | P above the PT curve's lower bound | / 10 kg/cm², clipped to ±10 |
+    | 5 | P below the PT curve's upper bound | / 10 kg/cm², clipped to ±10 |
+    | 6 | V above 17 % | / 10 % |
+    | 7 | V below 99 % | / 10 % |
+    | 8–12 | actual device positions (``observe_devices``) | [0, 1] |
+
+    The paper's 12 features are ``npprl.envs.paper_features(obs)``.
+
+    ## Rewards
+    Eq. 10–13: 0.1 every step, +10 for each of |ΔP| < 1 kg/cm², |ΔV| < 2 %, |ΔT| < 3 °C
+    after the step, −10 on a violation. ``compute_reward(achieved_goal, desired_goal, info)``
+    is vectorised and derives the violation from the achieved (P, V, T), so it equals the
+    step reward for every transition and HER needs no info. The terms are in
+    ``info["reward_terms"]``.
+
+    ## Starting State
+    One of the paper's snapshots at random (PZR level 90, 50 or 30 %; 80 °C; pressure drawn
+    in 24.6–28.1 kg/cm²; charging and letdown valves at random; heater and RHR Hx at 50 %;
+    spray closed) and a random target (P 20–35 kg/cm², V 20–60 %, T 110–180 °C, redrawn until
+    it can be held inside the limits with its tolerance bands).
+
+    ## Episode End
+    Terminated on a violation (level below 17 % or above 99 %, (P, T) outside the PT curve).
+    Truncated after 360 steps (21,600 s) by the registration's ``max_episode_steps``.
+
+    ## Arguments
+    ``gymnasium.make("npprl/Heatup-v0", observe_devices=False, target_ranges=None,
+    plant_params=None)``; ``target_ranges``: {pressure_kgcm2: (lo, hi), level_pct: ...,
+    temperature_c: ...} for the random targets; ``plant_params``: a ``PlantParams`` or a
+    mapping of its fields.
+
+    ``reset(options=...)``: ``initial_condition`` ("paper-90" | "paper-50" | "paper-30" |
+    {pressure_kgcm2, level_pct, temperature_c, devices?, steady?}), ``target``
+    {pressure_kgcm2, level_pct, temperature_c}, ``plant_params`` (field overrides for this
+    episode), ``target_schedule`` [(time_s, target), ...].
+    ``env.unwrapped.set_target(pressure_kgcm2=..., level_pct=..., temperature_c=...)``
+    changes the target mid-episode.
+
+    ## Version History
+    * v0: first version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(
+        self,
+        observe_devices: bool = False,
+        target_ranges: dict[str, tuple[float, float]] | None = None,
+        plant_params: PlantParams | dict[str, Any] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode {render_mode!r}: this environment does not render "
+                "(see the operator console)"
+            )
+        self.render_mode = render_mode
+        self.config = make_config(observe_devices, target_ranges, plant_params)
+        self.core = HeatupCore(1, self.config)
+        self.observation_space = observation_space(self.config)  # type: ignore[assignment]
+        self.action_space = ACTION_SPACE
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, NDArray[np.float32]], dict[str, Any]]:
+        super().reset(seed=seed)
+        self.core.reset_one(0, self.np_random, options)
+        obs = self._obs()
+        return obs, self.core.infos()[0]
+
+    def step(
+        self, action: ArrayLike
+    ) -> tuple[dict[str, NDArray[np.float32]], float, bool, bool, dict[str, Any]]:
+        a = np.asarray(action)
+        if a.shape != (len(DEVICES),):
+            raise ValueError(
+                f"action of shape {a.shape}: expected ({len(DEVICES)},), one "
+                f"value in [-1, 1] per device {DEVICES}"
+            )
+        reward, terminated = self.core.step(a[None])
+        obs = self._obs()
+        info = self.core.infos()[0]
+        return obs, float(reward[0]), bool(terminated[0]), False, info
+
+    def _obs(self) -> dict[str, NDArray[np.float32]]:
+        return {k: v[0] for k, v in self.core.observation().items()}
+
+    def compute_reward(
+        self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any = None
+    ) -> NDArray[np.float64]:
+        return mdp.compute_reward(achieved_goal, desired_goal, info)
+
+    def set_target(self, **target: float) -> None:
+        """Change the target now: any of pressure_kgcm2, level_pct, temperature_c."""
+        self.core.set_target(0, **target)
+
+    @property
+    def plant(self) -> Any:
+        """The underlying ``npprl.plant.Plant`` (one plant)."""
+        return self.core.plant
+
+
+def make_config(
+    observe_devices: bool = False,
+    target_ranges: dict[str, tuple[float, float]] | None = None,
+    plant_params: PlantParams | dict[str, Any] | None = None,
+    substeps: int = 1,
+) -> HeatupConfig:
+    """Validate the environment's arguments into a ``HeatupConfig``."""
+    if not isinstance(observe_devices, bool):
+        raise ValueError(f"observe_devices = {observe_devices!r}: must be True or False")
+    if target_ranges is None:
+        sampler = mdp.TargetSampler()
+    else:
+        unknown = sorted(set(target_ranges) - set(mdp.TARGET_KEYS))
+        if unknown:
+            raise ValueError(
+                f"target_ranges: unknown key(s) {unknown}; allowed {list(mdp.TARGET_KEYS)}"
+            )
+        ranges = {k: (float(v[0]), float(v[1])) for k, v in target_ranges.items()}
+        sampler = mdp.TargetSampler(**ranges)
+    if plant_params is None:
+        params = PlantParams()
+    elif isinstance(plant_params, PlantParams):
+        params = plant_params
+    else:
+        params = PlantParams.from_dict(dict(plant_params))
+    return HeatupConfig(
+        observe_devices=observe_devices,
+        target_sampler=sampler,
+        plant_params=params,
+        substeps=substeps,
+    )

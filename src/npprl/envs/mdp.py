@@ -1,0 +1,228 @@
+"""The paper's MDP: scaling of goals and features, the reward (Eqs. 10–13), and targets.
+
+Everything here is a pure function of arrays, shared by the single and the batched
+environment so that both, and HER's relabelling, compute exactly the same thing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from npprl.plant import pt_bounds
+from npprl.plant import violation as plant_violation
+from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT, Violation
+from npprl.plant.plant import PRESSURE_RANGE_KGCM2, TEMPERATURE_RANGE_C
+
+OBJECTIVES = ("pressure", "level", "temperature")
+UNITS = ("kg/cm²", "%", "°C")
+TARGET_KEYS = ("pressure_kgcm2", "level_pct", "temperature_c")
+
+TOLERANCE = np.array([1.0, 2.0, 3.0])
+"""Half-width of each objective's band: |target − value| < tolerance earns the reward."""
+GOAL_CENTER = np.array([27.5, 40.0, 145.0])
+GOAL_HALF_RANGE = np.array([7.5, 20.0, 35.0])
+"""Goals are scaled so that the paper's target ranges (P 20–35 kg/cm², V 20–60%,
+T 110–180 °C) map onto [−1, 1]: a tolerance band is then 0.13, 0.10 and 0.09 wide, not the
+0.006–0.02 of the paper's min–max scaling (see docs/environment.md)."""
+CHANGE_SCALE = np.array([1.0, 1.0, 0.5])
+"""Change over the last 60 s is divided by 1 kg/cm², 1% and 0.5 °C."""
+MARGIN_SCALE = 10.0
+MARGIN_CLIP = 10.0
+HEATUP_RATE_SCALE = 55.0
+
+GOAL_LOW = (
+    np.array([PRESSURE_RANGE_KGCM2[0], 0.0, TEMPERATURE_RANGE_C[0]]) - GOAL_CENTER
+) / GOAL_HALF_RANGE
+GOAL_HIGH = (
+    np.array([PRESSURE_RANGE_KGCM2[1], 100.0, TEMPERATURE_RANGE_C[1]]) - GOAL_CENTER
+) / GOAL_HALF_RANGE
+
+FEATURES = (
+    "pressure_change",
+    "level_change",
+    "temperature_change",
+    "heatup_rate",
+    "pt_lower_margin",
+    "pt_upper_margin",
+    "level_lower_margin",
+    "level_upper_margin",
+)
+FEATURE_LOW = np.array(
+    [
+        -1000.0,
+        -1000.0,
+        -1000.0,
+        -100.0,
+        -MARGIN_CLIP,
+        -MARGIN_CLIP,
+        (0.0 - LEVEL_MIN_PCT) / MARGIN_SCALE,
+        (LEVEL_MAX_PCT - 100.0) / MARGIN_SCALE,
+    ]
+)
+FEATURE_HIGH = np.array(
+    [
+        1000.0,
+        1000.0,
+        1000.0,
+        100.0,
+        MARGIN_CLIP,
+        MARGIN_CLIP,
+        (100.0 - LEVEL_MIN_PCT) / MARGIN_SCALE,
+        LEVEL_MAX_PCT / MARGIN_SCALE,
+    ]
+)
+
+SURVIVAL_REWARD = 0.1
+OBJECTIVE_REWARD = 10.0
+VIOLATION_REWARD = -10.0
+REWARD_TERMS = ("survival", "pressure", "level", "temperature", "constraint")
+
+PAPER_TARGET_RANGES = ((20.0, 35.0), (20.0, 60.0), (110.0, 180.0))
+"""The paper's target sampling ranges: P [kg/cm²], V [%], T [°C]."""
+
+
+def normalize_goal(values: ArrayLike) -> NDArray[np.float32]:
+    """(P [kg/cm²], V [%], T [°C]) -> the goal scaling, float32, shape (..., 3)."""
+    scaled = (np.asarray(values, dtype=np.float64) - GOAL_CENTER) / GOAL_HALF_RANGE
+    return np.asarray(scaled, dtype=np.float32)
+
+
+def denormalize_goal(goal: ArrayLike) -> NDArray[np.float64]:
+    """The goal scaling -> (P [kg/cm²], V [%], T [°C]), float64, shape (..., 3)."""
+    return np.asarray(np.asarray(goal, dtype=np.float64) * GOAL_HALF_RANGE + GOAL_CENTER)
+
+
+def features(
+    values: NDArray[np.float64],
+    previous: NDArray[np.float64],
+    heatup_rate_c_per_h: NDArray[np.float64],
+) -> NDArray[np.float32]:
+    """The goal-free observation: change over the last 60 s, heat-up rate, and the margins
+    to the PT curve and the level limits. ``values`` and ``previous`` are (n, 3) raw."""
+    p, v, t = values[:, 0], values[:, 1], values[:, 2]
+    lower, upper = pt_bounds(t)
+    out = np.empty((values.shape[0], len(FEATURES)))
+    out[:, 0:3] = (values - previous) / CHANGE_SCALE
+    out[:, 3] = heatup_rate_c_per_h / HEATUP_RATE_SCALE
+    out[:, 4] = np.clip((p - lower) / MARGIN_SCALE, -MARGIN_CLIP, MARGIN_CLIP)
+    out[:, 5] = np.clip((upper - p) / MARGIN_SCALE, -MARGIN_CLIP, MARGIN_CLIP)
+    out[:, 6] = (v - LEVEL_MIN_PCT) / MARGIN_SCALE
+    out[:, 7] = (LEVEL_MAX_PCT - v) / MARGIN_SCALE
+    return np.clip(out, FEATURE_LOW, FEATURE_HIGH).astype(np.float32)
+
+
+def assess(
+    achieved_goal: ArrayLike, desired_goal: ArrayLike
+) -> tuple[NDArray[np.bool_], NDArray[np.int8]]:
+    """(objectives met (..., 3), violation code (...)) from goals in the goal scaling."""
+    current = denormalize_goal(achieved_goal)
+    target = denormalize_goal(desired_goal)
+    met = np.abs(target - current) < TOLERANCE
+    code = plant_violation(current[..., 0], current[..., 1], current[..., 2])
+    return met, code
+
+
+def reward_terms(achieved_goal: ArrayLike, desired_goal: ArrayLike) -> NDArray[np.float64]:
+    """The five terms of Eq. 10 per transition, shape (..., 5), in REWARD_TERMS order."""
+    return terms_of(*assess(achieved_goal, desired_goal))
+
+
+def terms_of(met: NDArray[np.bool_], code: NDArray[np.int8]) -> NDArray[np.float64]:
+    """Reward terms from an ``assess`` result."""
+    terms = np.empty((*met.shape[:-1], len(REWARD_TERMS)))
+    terms[..., 0] = SURVIVAL_REWARD
+    terms[..., 1:4] = met * OBJECTIVE_REWARD
+    terms[..., 4] = np.where(code != Violation.NONE, VIOLATION_REWARD, 0.0)
+    return terms
+
+
+def compute_reward(
+    achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any = None
+) -> NDArray[np.float64]:
+    """Eq. 10: 0.1 + 10 per objective within its band − 10 on a violation, the violation
+    derived from the achieved (P, V, T). Vectorised; needs no info."""
+    del info
+    total: NDArray[np.float64] = reward_terms(achieved_goal, desired_goal).sum(axis=-1)
+    return total
+
+
+# ------------------------------------------------------------------------------- targets
+def target_problem(pressure_kgcm2: float, level_pct: float, temperature_c: float) -> str | None:
+    """Why a target cannot be held inside the limits with its tolerance band, or None.
+
+    Allowed: level in [17 + 2, 99 − 2]%; the band P ± 1 kg/cm² inside the PT curve at every
+    temperature of the band T ± 3 °C; temperature inside the PT curve's range."""
+    values = (pressure_kgcm2, level_pct, temperature_c)
+    for key, value in zip(TARGET_KEYS, values, strict=True):
+        if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+            return f"{key} = {value!r} is not a number"
+        if not np.isfinite(value):
+            return f"{key} = {value} is not finite"
+    lo_v, hi_v = LEVEL_MIN_PCT + TOLERANCE[1], LEVEL_MAX_PCT - TOLERANCE[1]
+    if not lo_v <= level_pct <= hi_v:
+        return f"level_pct = {level_pct}: allowed range is [{lo_v}, {hi_v}] %"
+    lo_t, hi_t = 37.0 + TOLERANCE[2], TEMPERATURE_RANGE_C[1] - TOLERANCE[2]
+    if not lo_t <= temperature_c <= hi_t:
+        return f"temperature_c = {temperature_c}: allowed range is [{lo_t}, {hi_t}] °C"
+    lo_p, hi_p = pressure_range_at(temperature_c)
+    if not lo_p <= pressure_kgcm2 <= hi_p:
+        return (
+            f"pressure_kgcm2 = {pressure_kgcm2} at {temperature_c} °C: allowed range is "
+            f"[{lo_p:.2f}, {hi_p:.2f}] kg/cm² (PT curve with the tolerance bands)"
+        )
+    return None
+
+
+def pressure_range_at(temperature_c: float) -> tuple[float, float]:
+    """Allowed target pressures [kg/cm²] at a target temperature: the PT curve over the band
+    T ± 3 °C, narrowed by the 1 kg/cm² band."""
+    band = np.linspace(temperature_c - TOLERANCE[2], temperature_c + TOLERANCE[2], 61)
+    lower, upper = pt_bounds(band)
+    return float(lower.max() + TOLERANCE[0]), float(
+        min(upper.min(), PRESSURE_RANGE_KGCM2[1]) - TOLERANCE[0]
+    )
+
+
+@dataclass(frozen=True)
+class TargetSampler:
+    """Uniform targets over ranges, redrawn until they can be held (``target_problem``).
+    The default is the paper's ranges."""
+
+    pressure_kgcm2: tuple[float, float] = PAPER_TARGET_RANGES[0]
+    level_pct: tuple[float, float] = PAPER_TARGET_RANGES[1]
+    temperature_c: tuple[float, float] = PAPER_TARGET_RANGES[2]
+
+    def __post_init__(self) -> None:
+        for key in TARGET_KEYS:
+            lo, hi = getattr(self, key)
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+                raise ValueError(f"target range {key} = {(lo, hi)}: need finite lo <= hi")
+        rng = np.random.default_rng(0)
+        if not any(target_problem(*self._draw(rng)) is None for _ in range(1000)):
+            raise ValueError(f"no target in {self} can be held inside the limits")
+
+    def _draw(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        p = float(rng.uniform(*self.pressure_kgcm2))
+        v = float(rng.uniform(*self.level_pct))
+        t = float(rng.uniform(*self.temperature_c))
+        return p, v, t
+
+    def sample(self, rng: np.random.Generator) -> dict[str, float]:
+        while True:
+            p, v, t = self._draw(rng)
+            if target_problem(p, v, t) is None:
+                return dict(zip(TARGET_KEYS, (p, v, t), strict=True))
+
+
+def paper_features(observation: dict[str, NDArray[Any]]) -> dict[str, NDArray[np.float64]]:
+    """The paper's 12 state features in its units, from an observation (single or batched):
+    current, change over the last 60 s, deviation (target − current) and target, each for
+    (P, V, T)."""
+    current = denormalize_goal(observation["achieved_goal"])
+    target = denormalize_goal(observation["desired_goal"])
+    change = np.asarray(observation["observation"], dtype=np.float64)[..., 0:3] * CHANGE_SCALE
+    return {"current": current, "change": change, "deviation": target - current, "target": target}

@@ -1,0 +1,271 @@
+"""Batched heat-up environments: N plants stepped in one call.
+
+* ``HeatupVectorEnv``: a Gymnasium ``VectorEnv`` (``gymnasium.make_vec("npprl/Heatup-v0",
+  num_envs=N, vectorization_mode="vector_entry_point")``), next-step autoreset.
+* ``HeatupVecEnv``: a Stable-Baselines3 ``VecEnv`` (same-step autoreset, with
+  ``terminal_observation`` and ``TimeLimit.truncated`` in the infos).
+
+Both keep one random generator per sub-environment: sub-environment i of a batch reset with
+seed s runs exactly the episodes of ``gymnasium.make("npprl/Heatup-v0")`` reset with s + i.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import ArrayLike, NDArray
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+from npprl.envs import mdp
+from npprl.envs.core import HeatupCore
+from npprl.envs.heatup import ACTION_SPACE, make_config, observation_space
+from npprl.plant import PlantParams
+
+DEFAULT_MAX_EPISODE_STEPS = 360
+
+
+def _stack(infos: list[dict[str, Any]]) -> dict[str, Any]:
+    """Gymnasium's vector info layout: a dict of arrays (nested dicts kept), with masks."""
+    out: dict[str, Any] = {}
+    for key, first in infos[0].items():
+        values = [info[key] for info in infos]
+        if isinstance(first, dict):
+            out[key] = _stack(values)
+        else:
+            dtype = object if first is None or isinstance(first, str) else None
+            if dtype is None and any(v is None or isinstance(v, str) for v in values):
+                dtype = object
+            out[key] = np.array(values, dtype=dtype)
+        out[f"_{key}"] = np.ones(len(infos), dtype=bool)
+    return out
+
+
+class _Batch:
+    """What both vector flavours share: the core, seeding and episode counters."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        max_episode_steps: int | None,
+        observe_devices: bool,
+        target_ranges: dict[str, tuple[float, float]] | None,
+        plant_params: PlantParams | dict[str, Any] | None,
+    ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
+        steps = DEFAULT_MAX_EPISODE_STEPS if max_episode_steps is None else max_episode_steps
+        if not isinstance(steps, int) or steps < 1:
+            raise ValueError(f"max_episode_steps = {steps!r}: must be an integer >= 1")
+        self.max_episode_steps = steps
+        self.config = make_config(observe_devices, target_ranges, plant_params)
+        self.core = HeatupCore(num_envs, self.config)
+        self.elapsed = np.zeros(num_envs, dtype=np.int64)
+        self.seeded = [False] * num_envs
+
+    def reset_env(self, i: int, seed: int | None, options: dict[str, Any] | None) -> None:
+        rng = self.core.rngs[i]
+        if seed is not None or not self.seeded[i]:
+            rng, _ = seeding.np_random(seed)
+            self.seeded[i] = True
+        self.core.reset_one(i, rng, options)
+        self.elapsed[i] = 0
+
+    def step(
+        self, actions: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+        reward, terminated = self.core.step(np.asarray(actions))
+        self.elapsed += 1
+        truncated = (self.elapsed >= self.max_episode_steps) & ~terminated
+        return reward, terminated, truncated
+
+
+class HeatupVectorEnv(
+    VectorEnv[dict[str, NDArray[np.float32]], NDArray[np.float32], NDArray[np.float32]]
+):
+    """N heat-up environments in one batched plant (Gymnasium VectorEnv, next-step
+    autoreset). Arguments as ``HeatupEnv``, plus ``num_envs`` and ``max_episode_steps``."""
+
+    metadata: dict[str, Any] = {  # noqa: RUF012
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        observe_devices: bool = False,
+        target_ranges: dict[str, tuple[float, float]] | None = None,
+        plant_params: PlantParams | dict[str, Any] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r}: this environment does not render")
+        self.render_mode = render_mode
+        self._batch = _Batch(
+            num_envs, max_episode_steps, observe_devices, target_ranges, plant_params
+        )
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space(self._batch.config)
+        self.single_action_space = ACTION_SPACE
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+
+    @property
+    def core(self) -> HeatupCore:
+        return self._batch.core
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[dict[str, NDArray[np.float32]], dict[str, Any]]:
+        seeds = _seeds(seed, self.num_envs)
+        mask = (options or {}).get("reset_mask")
+        env_options = {k: v for k, v in (options or {}).items() if k != "reset_mask"}
+        for i in range(self.num_envs):
+            if mask is None or mask[i]:
+                self._batch.reset_env(i, seeds[i], env_options)
+        self._autoreset[:] = False
+        obs = self.core.observation()
+        return obs, _stack(self.core.infos())
+
+    def step(  # type: ignore[override]
+        self, actions: ArrayLike
+    ) -> tuple[
+        dict[str, NDArray[np.float32]],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        reward, terminated, truncated = self._batch.step(actions)
+        for i in np.flatnonzero(self._autoreset):
+            self._batch.reset_env(int(i), None, None)
+        reward[self._autoreset] = 0.0
+        terminated[self._autoreset] = False
+        truncated[self._autoreset] = False
+        self._autoreset = terminated | truncated
+        obs = self.core.observation()
+        return obs, reward, terminated, truncated, _stack(self.core.infos())
+
+    def compute_reward(
+        self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any = None
+    ) -> NDArray[np.float64]:
+        return mdp.compute_reward(achieved_goal, desired_goal, info)
+
+    def set_target(self, index: int, **target: float) -> None:
+        self.core.set_target(index, **target)
+
+
+def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, int | np.integer):
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"{len(seeds)} seeds for {n} environments")
+    return seeds
+
+
+class HeatupVecEnv(VecEnv):
+    """N heat-up environments in one batched plant, as a Stable-Baselines3 VecEnv."""
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int | None = None,
+        observe_devices: bool = False,
+        target_ranges: dict[str, tuple[float, float]] | None = None,
+        plant_params: PlantParams | dict[str, Any] | None = None,
+    ) -> None:
+        self._batch = _Batch(
+            num_envs, max_episode_steps, observe_devices, target_ranges, plant_params
+        )
+        self.render_mode = None
+        self._actions: NDArray[np.float64] | None = None
+        super().__init__(num_envs, observation_space(self._batch.config), ACTION_SPACE)
+
+    @property
+    def core(self) -> HeatupCore:
+        return self._batch.core
+
+    def reset(self) -> VecEnvObs:
+        for i in range(self.num_envs):
+            self._batch.reset_env(i, self._seeds[i], self._options[i] or None)
+        self._reset_seeds()
+        self._reset_options()
+        obs = self.core.observation()
+        self.reset_infos = self.core.infos()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        reward, terminated, truncated = self._batch.step(self._actions)
+        self._actions = None
+        obs = self.core.observation()
+        infos = self.core.infos()
+        done = terminated | truncated
+        for i in np.flatnonzero(done):
+            infos[i]["terminal_observation"] = {k: v[i].copy() for k, v in obs.items()}
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
+            self._batch.reset_env(int(i), None, None)
+        if done.any():
+            obs = self.core.observation()
+        return obs, reward.astype(np.float32), done, infos
+
+    def close(self) -> None:
+        return None
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [None for _ in self._get_indices(indices)]
+        value = getattr(self._batch.config, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(f"{type(self).__name__} has no settable attribute {attr_name!r}")
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        out: list[Any] = []
+        for i in self._get_indices(indices):
+            if method_name == "compute_reward":
+                out.append(mdp.compute_reward(*method_args, **method_kwargs))
+            elif method_name == "set_target":
+                self.core.set_target(i, *method_args, **method_kwargs)
+                out.append(None)
+            else:
+                raise AttributeError(
+                    f"{type(self).__name__} sub-environments have no method "
+                    f"{method_name!r} (compute_reward, set_target)"
+                )
+        return out
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper[Any, Any, Any, Any]], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
