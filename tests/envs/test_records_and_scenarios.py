@@ -33,6 +33,11 @@ def test_record_keeps_every_plant_second_and_changes_nothing(tmp_path: Path) -> 
         rows = list(csv.reader(fh))
     assert tuple(rows[0]) == TRACE_COLUMNS and len(rows) == 302
     assert float(rows[-1][1]) == pytest.approx(i2["pressure_kgcm2"], rel=1e-12)
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(recorded.save(tmp_path / "episode.parquet"))
+    assert tuple(table.column_names) == TRACE_COLUMNS
+    np.testing.assert_array_equal(table.column("level_pct").to_numpy(), rec[:, 2])
     recorded.reset(seed=3)
     assert recorded.record.shape[0] == 1
     with pytest.raises(ValueError, match=r"\.csv or \.parquet"):

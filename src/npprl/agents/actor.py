@@ -1,0 +1,114 @@
+"""A trained actor on its own: small, loadable without SB3, weights loaded safely.
+
+Files: ``actor.pt`` (a state dict, read with ``torch.load(weights_only=True)``) and
+``actor.json`` (the architecture). ``predict`` follows SB3's signature."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+from numpy.typing import NDArray
+from torch import nn
+
+from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
+
+
+class GoalActor(nn.Module):
+    """The SAC actor's deterministic path: deviation features -> MLP -> tanh(mean)."""
+
+    def __init__(self, observation_dim: int, hidden: list[int], action_dim: int = 5) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        width = observation_dim + 9
+        for size in hidden:
+            layers += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        self.latent = nn.Sequential(*layers)
+        self.mu = nn.Linear(width, action_dim)
+        self.log_std = nn.Linear(width, action_dim)
+        self.scale: th.Tensor
+        self.register_buffer("scale", th.as_tensor(GOAL_HALF_RANGE / TOLERANCE, dtype=th.float32))
+
+    def features(self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
+        deviation = th.clamp((desired - achieved) * self.scale, -10.0, 10.0)
+        return th.cat([obs, achieved, desired, deviation / 5.0], dim=1)
+
+    def forward(
+        self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor]:
+        latent = self.latent(self.features(obs, achieved, desired))
+        return self.mu(latent), th.clamp(self.log_std(latent), LOG_STD_MIN, LOG_STD_MAX)
+
+
+class ActorPolicy:
+    """``predict(obs, deterministic=True)`` for a single or a batched Dict observation."""
+
+    def __init__(self, actor: GoalActor, card: dict[str, Any]) -> None:
+        self.actor = actor.eval()
+        self.card = card
+        self.observe_devices = bool(card["observe_devices"])
+        self._rng = th.Generator().manual_seed(int(card.get("seed", 0)))
+
+    def predict(
+        self,
+        observation: dict[str, Any],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        obs = np.asarray(observation["observation"], dtype=np.float32)
+        single = obs.ndim == 1
+        first = self.actor.latent[0]
+        assert isinstance(first, nn.Linear)
+        expected = first.in_features - 9
+        if obs.shape[-1] != expected:
+            raise ValueError(
+                f"observation of size {obs.shape[-1]}: this actor was trained on "
+                f"{expected} features (observe_devices={self.observe_devices})"
+            )
+        tensors = [
+            th.as_tensor(np.atleast_2d(np.asarray(observation[k], dtype=np.float32)))
+            for k in ("observation", "achieved_goal", "desired_goal")
+        ]
+        with th.no_grad():
+            mean, log_std = self.actor(*tensors)
+            if deterministic:
+                action = th.tanh(mean)
+            else:
+                noise = th.randn(mean.shape, generator=self._rng)
+                action = th.tanh(mean + noise * log_std.exp())
+        out = action.numpy().astype(np.float32)
+        return (out[0] if single else out), None
+
+    def save(self, directory: str | Path) -> None:
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        th.save(self.actor.state_dict(), directory / "actor.pt")
+        (directory / "actor.json").write_text(json.dumps(self.card, indent=2) + "\n")
+
+    @classmethod
+    def load(cls, directory: str | Path) -> ActorPolicy:
+        directory = Path(directory)
+        card = json.loads((directory / "actor.json").read_text())
+        actor = GoalActor(int(card["observation_dim"]), list(card["hidden"]))
+        state = th.load(directory / "actor.pt", map_location="cpu", weights_only=True)
+        actor.load_state_dict(state)
+        return cls(actor, card)
+
+    @classmethod
+    def from_sb3(cls, model: Any, card: dict[str, Any]) -> ActorPolicy:
+        """Copy the weights of an SB3 SAC actor built with GoalDeviationExtractor."""
+        sb3_actor = model.policy.actor
+        hidden = [m.out_features for m in sb3_actor.latent_pi if isinstance(m, nn.Linear)]
+        obs_dim = sb3_actor.features_extractor.features_dim - 9
+        actor = GoalActor(obs_dim, hidden)
+        actor.latent.load_state_dict(sb3_actor.latent_pi.state_dict())
+        actor.mu.load_state_dict(sb3_actor.mu.state_dict())
+        actor.log_std.load_state_dict(sb3_actor.log_std.state_dict())
+        return cls(actor, {**card, "observation_dim": obs_dim, "hidden": hidden})

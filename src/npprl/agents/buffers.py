@@ -1,0 +1,35 @@
+"""The paper's hindsight relabelling as an option of SB3's HerReplayBuffer."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3 import HerReplayBuffer
+
+PAPER_HER_RATIO = 0.05
+PAPER_HER_OFFSET = 3
+PAPER_MIN_EPISODE = 5
+
+
+class PaperHerReplayBuffer(HerReplayBuffer):
+    """Relabels 5% of sampled transitions with the goal achieved 3 steps later (or at the
+    episode's last step if sooner), and never relabels in episodes of 5 steps or fewer: the
+    relabelling the paper describes. (The authors' published code guards it with
+    ``random() < 0.0``, so there it never runs.) Everything else is SB3's buffer."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.her_ratio = PAPER_HER_RATIO
+
+    def _sample_goals(self, batch_indices: np.ndarray, env_indices: np.ndarray) -> np.ndarray:
+        starts = self.ep_start[batch_indices, env_indices]
+        lengths = self.ep_length[batch_indices, env_indices]
+        offsets = (batch_indices - starts) % self.buffer_size
+        target = np.minimum(offsets + PAPER_HER_OFFSET, lengths - 1)
+        goal_indices = (starts + target) % self.buffer_size
+        goals: np.ndarray = self.next_observations["achieved_goal"][goal_indices, env_indices]
+        goals = goals.copy()
+        short = lengths <= PAPER_MIN_EPISODE
+        goals[short] = self.observations["desired_goal"][batch_indices[short], env_indices[short]]
+        return goals

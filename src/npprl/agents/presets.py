@@ -1,0 +1,176 @@
+"""Training presets: typed, frozen, saved with every run (``config.toml``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Literal, Self
+
+from npprl.registration import MAX_EPISODE_STEPS
+
+HerMode = Literal["future", "paper", "off"]
+CriticKind = Literal["mlp", "two-channel"]
+
+
+@dataclass(frozen=True)
+class TrainPreset:
+    """Every hyperparameter of a SAC (+ HER) run. One line of doc per field."""
+
+    name: str
+    n_envs: int
+    """Plants stepped together (one batched environment)."""
+    total_timesteps: int
+    """Environment transitions (agent steps summed over the envs)."""
+    learning_rate: float
+    """Adam step size for actor, critics and the entropy temperature (SB3 uses one)."""
+    batch_size: int
+    buffer_size: int
+    gamma: float
+    tau: float
+    """Target-critic Polyak coefficient."""
+    train_freq: int
+    """Batched env steps between training phases."""
+    gradient_steps: int
+    """Gradient updates per training phase."""
+    learning_starts: int
+    """Transitions collected before the first update."""
+    ent_coef: str
+    """'auto', or 'auto_X' to start the learned temperature at X."""
+    target_entropy: float
+    actor_net: tuple[int, ...]
+    critic: CriticKind
+    """'mlp' (SB3's) or 'two-channel' (the paper's state and action channels)."""
+    critic_net: tuple[int, ...]
+    """Hidden layers of each critic (after the two channels for 'two-channel')."""
+    her: HerMode
+    """'future' (SB3), 'paper' (5% of transitions, goal 3 steps ahead) or 'off'."""
+    her_n_sampled_goal: int
+    weight_decay: float
+    """Adam L2 weight decay (the paper's code: L2 0.01 on hidden layers)."""
+    observe_devices: bool
+    eval_every_steps: int
+    """Transitions between deterministic validation runs."""
+    eval_episodes: int
+
+    def __post_init__(self) -> None:
+        positive = (
+            "n_envs",
+            "total_timesteps",
+            "batch_size",
+            "buffer_size",
+            "train_freq",
+            "gradient_steps",
+            "eval_every_steps",
+            "eval_episodes",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"preset {self.name}: {name} = {value!r} must be an integer >= 1")
+        if not 0.0 < self.learning_rate < 1.0:
+            raise ValueError(
+                f"preset {self.name}: learning_rate = {self.learning_rate} must be in (0, 1)"
+            )
+        if not 0.0 < self.gamma < 1.0 or not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"preset {self.name}: gamma in (0, 1) and tau in (0, 1] needed")
+        if self.her not in ("future", "paper", "off"):
+            raise ValueError(f"preset {self.name}: her = {self.her!r}: use future, paper, off")
+        if self.critic not in ("mlp", "two-channel"):
+            raise ValueError(f"preset {self.name}: critic = {self.critic!r}: mlp or two-channel")
+        if self.her != "off" and self.learning_starts <= self.n_envs * MAX_EPISODE_STEPS:
+            raise ValueError(
+                f"preset {self.name}: learning_starts = {self.learning_starts} must exceed "
+                f"n_envs x {MAX_EPISODE_STEPS} = {self.n_envs * MAX_EPISODE_STEPS} with HER "
+                "(it samples only from finished episodes)"
+            )
+        if not (self.ent_coef == "auto" or self.ent_coef.startswith("auto_")):
+            raise ValueError(
+                f"preset {self.name}: ent_coef = {self.ent_coef!r}: 'auto' or 'auto_X'"
+            )
+
+    def replace(self, **changes: Any) -> Self:
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            f.name: (list(v) if isinstance(v := getattr(self, f.name), tuple) else v)
+            for f in fields(self)
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Self:
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown preset field(s) {unknown}")
+        values: dict[str, Any] = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in data.items()
+        }
+        return cls(**values)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> Self:
+        with Path(path).open("rb") as fh:
+            return cls.from_dict(tomllib.load(fh)["preset"])
+
+
+PAPER = TrainPreset(
+    name="paper",
+    n_envs=10,
+    total_timesteps=2_520_000,  # the paper's ~7,000 episodes of 360 steps
+    learning_rate=1e-5,
+    batch_size=256,
+    buffer_size=2_000_000,
+    gamma=0.99,
+    tau=0.001,
+    train_freq=36,  # 360 transitions over 10 envs ...
+    gradient_steps=720,  # ... then 2 x (episode length) updates, as the authors' code
+    learning_starts=3_610,
+    ent_coef="auto_0.5",
+    target_entropy=-5.0,
+    actor_net=(256, 256, 256),
+    critic="two-channel",
+    critic_net=(512, 256, 128, 64),
+    her="paper",
+    her_n_sampled_goal=1,
+    weight_decay=0.02,  # Adam's decay of lambda w is the gradient of (lambda / 2) w^2
+    observe_devices=False,
+    eval_every_steps=36_000,
+    eval_episodes=30,
+)
+
+FAST = TrainPreset(
+    name="fast",
+    n_envs=16,
+    total_timesteps=440_000,
+    learning_rate=1e-3,
+    batch_size=256,
+    buffer_size=1_000_000,
+    gamma=0.98,
+    tau=0.01,
+    train_freq=1,
+    gradient_steps=4,
+    learning_starts=6_000,
+    ent_coef="auto",
+    target_entropy=-5.0,
+    actor_net=(128, 128),
+    critic="mlp",
+    critic_net=(128, 128),
+    her="future",
+    her_n_sampled_goal=4,
+    weight_decay=0.0,
+    observe_devices=True,
+    eval_every_steps=40_000,
+    eval_episodes=30,
+)
+
+PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, FAST)}
+
+
+def get(name: str) -> TrainPreset:
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; known: {sorted(PRESETS)}") from None

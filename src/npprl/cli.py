@@ -1,0 +1,109 @@
+"""The ``npprl`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any
+
+
+def _override(text: str) -> tuple[str, Any]:
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"--set {text!r}: use FIELD=VALUE")
+    key, value = text.split("=", 1)
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value
+    return key.strip(), parsed
+
+
+def _train(args: argparse.Namespace) -> int:
+    import torch as th
+
+    from npprl.agents import presets
+    from npprl.agents.training import train
+
+    th.set_num_threads(args.threads)
+    preset = presets.get(args.preset)
+    changes: dict[str, Any] = dict(args.set or [])
+    if args.timesteps is not None:
+        changes["total_timesteps"] = args.timesteps
+    if args.n_envs is not None:
+        changes["n_envs"] = args.n_envs
+    unknown = sorted(set(changes) - set(preset.to_dict()))
+    if unknown:
+        print(
+            f"npprl train: unknown preset field(s) {unknown}; fields: "
+            f"{', '.join(preset.to_dict())}",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        preset = preset.replace(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in changes.items()}
+        )
+    except (TypeError, ValueError) as exc:
+        print(f"npprl train: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if args.overwrite and out.exists() and not args.resume:
+        shutil.rmtree(out)
+    try:
+        result = train(
+            preset,
+            args.seed,
+            out,
+            resume=args.resume,
+            show_progress=not args.no_progress,
+            test_episodes=args.test_episodes,
+            command=["npprl", *sys.argv[1:]],
+        )
+    except (FileExistsError, FileNotFoundError, ValueError) as exc:
+        print(f"npprl train: {exc}", file=sys.stderr)
+        return 2
+    if result["interrupted"]:
+        print(
+            f"interrupted at {result['timesteps']:,} steps; saved to {out / 'checkpoints'}"
+            f" (continue with --resume)"
+        )
+        return 130
+    test = result["test"]
+    print(json.dumps({"run": str(out), "timesteps": result["timesteps"], **test}, indent=2))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="npprl", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train SAC (+ HER) on the heat-up environment")
+    t.add_argument("--preset", default="fast", help="fast (default) or paper")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", required=True, help="run folder")
+    t.add_argument("--timesteps", type=int, help="total environment transitions")
+    t.add_argument("--n-envs", type=int, help="plants stepped together")
+    t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
+    t.add_argument("--overwrite", action="store_true", help="clear --out first")
+    t.add_argument(
+        "--set",
+        type=_override,
+        action="append",
+        metavar="FIELD=VALUE",
+        help="override any preset field (repeatable)",
+    )
+    t.add_argument("--test-episodes", type=int, default=100)
+    t.add_argument("--threads", type=int, default=int(os.environ.get("NPPRL_THREADS", "2")))
+    t.add_argument("--no-progress", action="store_true")
+    t.set_defaults(func=_train)
+    args = parser.parse_args(argv)
+    code: int = args.func(args)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

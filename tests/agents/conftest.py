@@ -1,0 +1,44 @@
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+TINY = [
+    "--timesteps",
+    "1600",
+    "--n-envs",
+    "4",
+    "--set",
+    "learning_starts=1500",
+    "--set",
+    "gradient_steps=1",
+    "--set",
+    "buffer_size=4000",
+    "--set",
+    "eval_every_steps=800",
+    "--set",
+    "eval_episodes=3",
+    "--test-episodes",
+    "3",
+    "--no-progress",
+    "--threads",
+    "1",
+]
+
+
+def npprl_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    return subprocess.run(
+        [sys.executable, "-m", "npprl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+        check=False,
+    )
+
+
+def files(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()}

@@ -1,0 +1,98 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+from torch import nn
+
+from npprl.agents import FAST, PAPER, TrainPreset
+from npprl.agents.networks import GoalDeviationExtractor, TwoChannelCritic
+from npprl.agents.presets import get
+from npprl.agents.training import _config_toml, build_model
+from npprl.envs import normalize_goal
+from npprl.envs.vector import HeatupVecEnv
+
+
+def test_paper_preset_is_the_authors_code() -> None:
+    p = PAPER
+    assert p.actor_net == (256, 256, 256)
+    assert p.critic == "two-channel" and p.critic_net == (512, 256, 128, 64)
+    assert (p.learning_rate, p.batch_size, p.buffer_size) == (1e-5, 256, 2_000_000)
+    assert (p.gamma, p.tau, p.target_entropy, p.ent_coef) == (0.99, 0.001, -5.0, "auto_0.5")
+    assert p.n_envs == 10
+    assert p.gradient_steps == 2 * p.train_freq * p.n_envs  # 2 x transitions collected
+    assert p.her == "paper"
+
+
+def test_presets_round_trip_through_the_run_config(tmp_path: Path) -> None:
+    for preset in (PAPER, FAST):
+        path = tmp_path / f"{preset.name}.toml"
+        path.write_text(_config_toml(preset, 3, ["npprl", "train"]))
+        assert TrainPreset.from_toml(path) == preset
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"batch_size": 0}, "batch_size = 0"),
+        ({"gamma": 1.0}, "gamma"),
+        ({"her": "sometimes"}, "her = 'sometimes'"),
+        ({"learning_starts": 100}, "must exceed n_envs x 360"),
+        ({"ent_coef": "0.1"}, "ent_coef"),
+    ],
+)
+def test_bad_presets_are_refused(change: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        FAST.replace(**change)
+    with pytest.raises(ValueError, match="unknown preset 'slow'"):
+        get("slow")
+
+
+def test_two_channel_critic_has_the_papers_layer_sizes() -> None:
+    env = HeatupVecEnv(num_envs=1)
+    model = build_model(
+        PAPER.replace(n_envs=1, learning_starts=400, buffer_size=1000), env, 0, None
+    )
+    critic = model.policy.critic
+    assert isinstance(critic, TwoChannelCritic) and len(critic.q_networks) == 2
+    for q in critic.q_networks:
+        assert [(m.in_features, m.out_features) for m in q.state if isinstance(m, nn.Linear)] == [
+            (8 + 9, 256)
+        ]
+        assert [(m.in_features, m.out_features) for m in q.action if isinstance(m, nn.Linear)] == [
+            (5, 256)
+        ]
+        assert [(m.in_features, m.out_features) for m in q.trunk if isinstance(m, nn.Linear)] == [
+            (512, 512),
+            (512, 256),
+            (256, 128),
+            (128, 64),
+            (64, 1),
+        ]
+    actor = [
+        (m.in_features, m.out_features)
+        for m in model.policy.actor.latent_pi
+        if isinstance(m, nn.Linear)
+    ]
+    assert actor == [(17, 256), (256, 256), (256, 256)]
+    obs = env.reset()
+    q1, q2 = critic({k: th.as_tensor(v) for k, v in obs.items()}, th.zeros(1, 5))
+    assert q1.shape == (1, 1) and q2.shape == (1, 1)
+
+
+def test_deviation_features_are_in_tolerance_units() -> None:
+    env = HeatupVecEnv(num_envs=1)
+    extractor = GoalDeviationExtractor(env.observation_space)
+    achieved = normalize_goal([26.0, 50.0, 120.0])
+    desired = normalize_goal([27.0, 46.0, 129.0])  # +1 band, -2 bands, +3 bands
+    out = extractor(
+        {
+            "observation": th.zeros(1, 8),
+            "achieved_goal": th.as_tensor(achieved[None]),
+            "desired_goal": th.as_tensor(desired[None]),
+        }
+    )
+    assert out.shape == (1, 8 + 9)
+    np.testing.assert_allclose(out[0, -3:].numpy() * 5.0, [1.0, -2.0, 3.0], rtol=1e-5)
