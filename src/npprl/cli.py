@@ -36,6 +36,8 @@ def _train(args: argparse.Namespace) -> int:
         changes["total_timesteps"] = args.timesteps
     if args.n_envs is not None:
         changes["n_envs"] = args.n_envs
+    if args.her is not None:
+        changes["her"] = args.her
     unknown = sorted(set(changes) - set(preset.to_dict()))
     if unknown:
         print(
@@ -78,6 +80,33 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _evaluate(args: argparse.Namespace) -> int:
+    from npprl.evaluation import suites
+    from npprl.evaluation.run import evaluate, save, table
+
+    if args.suite not in suites.SUITES:
+        print(
+            f"npprl evaluate: unknown suite {args.suite!r}; known: {list(suites.SUITES)}",
+            file=sys.stderr,
+        )
+        return 2
+    if args.episodes < 1:
+        print(f"npprl evaluate: --episodes {args.episodes}: need at least 1", file=sys.stderr)
+        return 2
+    try:
+        result = evaluate(
+            args.controller, args.suite, args.episodes, args.seed, records=args.records
+        )
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"npprl evaluate: {exc}", file=sys.stderr)
+        return 2
+    print(table(result))
+    if args.json:
+        save(result, args.json)
+        print(f"wrote {args.json}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="npprl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -87,6 +116,11 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--out", required=True, help="run folder")
     t.add_argument("--timesteps", type=int, help="total environment transitions")
     t.add_argument("--n-envs", type=int, help="plants stepped together")
+    t.add_argument(
+        "--her",
+        choices=["future", "paper", "off"],
+        help="hindsight relabelling: SB3's future, the paper's, or off (ablation)",
+    )
     t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     t.add_argument("--overwrite", action="store_true", help="clear --out first")
     t.add_argument(
@@ -100,6 +134,16 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--threads", type=int, default=int(os.environ.get("NPPRL_THREADS", "2")))
     t.add_argument("--no-progress", action="store_true")
     t.set_defaults(func=_train)
+    e = sub.add_parser("evaluate", help="evaluate a controller on a suite of episodes")
+    e.add_argument(
+        "--controller", default="pretrained", help="pretrained, random, hold, or a run/actor folder"
+    )
+    e.add_argument("--suite", default="paper-heatup")
+    e.add_argument("--episodes", type=int, default=100)
+    e.add_argument("--seed", type=int, default=20_000_000, help="first episode seed")
+    e.add_argument("--json", type=Path, help="write the evaluation JSON here")
+    e.add_argument("--records", type=Path, help="write each episode's per-second CSV here")
+    e.set_defaults(func=_evaluate)
     args = parser.parse_args(argv)
     code: int = args.func(args)
     return code

@@ -96,3 +96,16 @@ def test_deviation_features_are_in_tolerance_units() -> None:
     )
     assert out.shape == (1, 8 + 9)
     np.testing.assert_allclose(out[0, -3:].numpy() * 5.0, [1.0, -2.0, 3.0], rtol=1e-5)
+
+
+def test_monitor_wall_time_counts_each_second_once(tmp_path: Path) -> None:
+    """Regression: checkpoints store the running wall time; it must not be added again."""
+    import time
+
+    from npprl.agents.training import RunDir, TrainMonitor
+
+    state = {"episodes": 0, "wall_s": 100.0}
+    monitor = TrainMonitor(RunDir(tmp_path), FAST, 10, state, show_progress=False)
+    state["wall_s"] = 500.0  # what a checkpoint writes
+    time.sleep(0.01)
+    assert 100.0 < monitor.elapsed() < 101.0

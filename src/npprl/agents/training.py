@@ -167,7 +167,12 @@ class TrainMonitor(BaseCallback):
         self.show_progress = show_progress
         self.recent: deque[bool] = deque(maxlen=100)
         self.started = time.perf_counter()
+        self.wall_before = float(state["wall_s"])  # wall time of earlier sessions (resume)
         self.next_eval = state.get("next_eval", preset.eval_every_steps)
+
+    def elapsed(self) -> float:
+        """Wall-clock seconds of training so far, over all sessions of the run."""
+        return self.wall_before + time.perf_counter() - self.started
 
     def _on_training_start(self) -> None:
         n = self.training_env.num_envs
@@ -190,7 +195,7 @@ class TrainMonitor(BaseCallback):
     def _on_step(self) -> bool:
         infos = self.locals["infos"]
         dones = self.locals["dones"]
-        wall = self.state["wall_s"] + time.perf_counter() - self.started
+        wall = self.elapsed()
         for i, info in enumerate(infos):
             self.terms[i] += [info["reward_terms"][t] for t in mdp.REWARD_TERMS]
             self.lengths[i] += 1
@@ -339,8 +344,7 @@ def train(
         interrupted = True
     finally:
         if hasattr(monitor, "bar"):
-            wall = state["wall_s"] + time.perf_counter() - monitor.started
-            monitor.checkpoint(wall, save_buffer=True)
+            monitor.checkpoint(monitor.elapsed(), save_buffer=True)
             monitor.close()
     result: dict[str, Any] = {
         "interrupted": interrupted,

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from npprl.envs import mdp
 from npprl.envs.vector import HeatupVectorEnv
-from npprl.plant import PlantParams
+from npprl.plant import DEVICES, PlantParams
 
 Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
 
@@ -25,6 +25,13 @@ class Episode:
     episode_return: float
     reward_terms: dict[str, float]
     final_info: dict[str, Any]
+    first_met_s: dict[str, float | None]
+    """Plant time at which each objective (and 'all') was first met, None if never."""
+    max_heatup_rate_c_per_h: float
+    device_travel: dict[str, float]
+    """Total travel of each device's actual position [strokes]."""
+    record: NDArray[np.float64] | None = None
+    """Every plant second (columns ``npprl.envs.core.TRACE_COLUMNS``), when recorded."""
 
     @property
     def success(self) -> bool:
@@ -43,6 +50,7 @@ def run_episodes(
     max_steps: int = 360,
     observe_devices: bool = False,
     plant_params: PlantParams | None = None,
+    record: bool = False,
 ) -> list[Episode]:
     """One episode per seed (with its reset options), stepped together until each ends by
     a violation or at ``max_steps``. ``controller`` maps a batched observation to actions."""
@@ -60,25 +68,46 @@ def run_episodes(
     for i, (seed, opt) in enumerate(zip(seeds, options, strict=True)):
         batch.reset_env(i, int(seed), dict(opt) if opt else None)
     core = batch.core
+    rows: list[list[NDArray[np.float64]]] = [[] for _ in range(n)]
+    if record:
+        core.trace = []
+        start = np.column_stack(
+            [core.plant.time_s, core.values(), core.plant.devices, core.targets, core.now().terms]
+        )
+        rows = [[start[i]] for i in range(n)]
     active = np.ones(n, dtype=bool)
     returns = np.zeros(n)
     terms = np.zeros((n, len(mdp.REWARD_TERMS)))
     steps = np.zeros(n, dtype=np.int64)
     finals: list[dict[str, Any] | None] = [None] * n
+    first_met = np.full((n, len(mdp.OBJECTIVES) + 1), np.nan)
+    max_rate = np.zeros(n)
+    travel = np.zeros((n, len(DEVICES)))
     obs = core.observation()
+    devices = core.plant.devices
     while active.any():
         reward, terminated, truncated = batch.step(controller(obs))
+        if record and core.trace is not None:
+            for i in np.flatnonzero(active).tolist():
+                rows[i].extend(core.trace[i])
         obs = core.observation()
-        now_terms = core.now().terms
+        now = core.now()
         returns[active] += reward[active]
-        terms[active] += now_terms[active]
+        terms[active] += now.terms[active]
         steps[active] += 1
+        met = np.column_stack([now.met, now.met.all(axis=1) & (now.code == 0)])
+        t = core.plant.time_s[:, None]
+        first_met = np.where(active[:, None] & met & np.isnan(first_met), t, first_met)
+        max_rate = np.where(active, np.maximum(max_rate, now.heatup_rate), max_rate)
+        travel[active] += np.abs(now.devices - devices)[active]
+        devices = now.devices
         ended = active & (terminated | truncated)
         if ended.any():
             infos = core.infos()
             for j in np.flatnonzero(ended).tolist():
                 finals[j] = infos[j]
             active &= ~ended
+    labels = (*mdp.OBJECTIVES, "all")
     return [
         Episode(
             int(seeds[i]),
@@ -86,6 +115,13 @@ def run_episodes(
             float(returns[i]),
             dict(zip(mdp.REWARD_TERMS, terms[i].tolist(), strict=True)),
             finals[i] or {},
+            {
+                k: (None if np.isnan(v) else float(v))
+                for k, v in zip(labels, first_met[i], strict=True)
+            },
+            float(max_rate[i]),
+            dict(zip(DEVICES, travel[i].tolist(), strict=True)),
+            np.array(rows[i]) if record else None,
         )
         for i in range(n)
     ]

@@ -1,0 +1,1 @@
+"""Evaluation: suites, controllers, metrics (``npprl evaluate``)."""

@@ -1,0 +1,60 @@
+"""Controllers an evaluation can run: the pretrained agent, a saved agent, random, hold."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from npprl.agents.actor import ActorPolicy
+from npprl.agents.pretrained import load_pretrained
+from npprl.envs.mdp import FEATURES
+
+Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
+NAMES = ("pretrained", "random", "hold")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    name: str
+    act: Controller
+    observe_devices: bool
+
+
+def _actor(policy: ActorPolicy, name: str) -> ControllerSpec:
+    return ControllerSpec(
+        name, lambda obs: policy.predict(obs, deterministic=True)[0], policy.observe_devices
+    )
+
+
+def make(spec: str, seed: int = 0) -> ControllerSpec:
+    """'pretrained', 'random', 'hold', or a path: a folder with actor.json/actor.pt (as
+    ``npprl train`` writes under RUN/actor) or a run folder containing one."""
+    if spec == "pretrained":
+        return _actor(load_pretrained(), "pretrained")
+    if spec == "random":
+        rng = np.random.default_rng(seed)
+        return ControllerSpec(
+            "random",
+            lambda obs: rng.uniform(-1, 1, (len(obs["observation"]), 5)).astype(np.float32),
+            False,
+        )
+    if spec == "hold":
+        # keep every device where the episode started: setpoint = its actual position
+        start = len(FEATURES)
+
+        def hold(obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
+            return (2.0 * obs["observation"][:, start : start + 5] - 1.0).astype(np.float32)
+
+        return ControllerSpec("hold", hold, True)
+    path = Path(spec)
+    for candidate in (path, path / "actor"):
+        if (candidate / "actor.json").exists() and (candidate / "actor.pt").exists():
+            return _actor(ActorPolicy.load(candidate), str(path))
+    raise ValueError(
+        f"controller {spec!r}: use one of {list(NAMES)} or a folder with "
+        "actor.json and actor.pt (a run folder of npprl train)"
+    )

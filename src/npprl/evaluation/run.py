@@ -1,0 +1,103 @@
+"""Evaluate a controller on a suite: the numbers behind docs/results.md."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import npprl
+from npprl.envs.core import TRACE_COLUMNS
+from npprl.envs.rollout import Episode, run_episodes
+from npprl.evaluation import controllers, suites
+from npprl.evaluation.metrics import aggregate
+
+SCHEMA = "npprl.evaluation/1"
+
+
+def evaluate(
+    controller: str, suite: str, n: int, seed: int, records: Path | None = None
+) -> dict[str, Any]:
+    """Run ``n`` episodes of ``suite`` with ``controller``; the evaluation JSON."""
+    spec = controllers.make(controller, seed)
+    plan = suites.episodes(suite, n, seed)
+    eps = run_episodes(
+        spec.act,
+        plan.seeds,
+        plan.options,
+        observe_devices=spec.observe_devices,
+        record=records is not None,
+    )
+    if records is not None:
+        write_records(eps, records, f"{suite}-{spec.name.replace('/', '_')}")
+    return {
+        "schema": SCHEMA,
+        "npprl": npprl.__version__,
+        "controller": controller,
+        "suite": suite,
+        "seed": seed,
+        "metrics": aggregate(eps),
+        "episodes": [_episode(e) for e in eps],
+    }
+
+
+def _episode(e: Episode) -> dict[str, Any]:
+    f = e.final_info
+    return {
+        "seed": e.seed,
+        "steps": e.steps,
+        "success": e.success,
+        "violation": e.violation,
+        "return": e.episode_return,
+        "reward_terms": e.reward_terms,
+        "first_met_s": e.first_met_s,
+        "final": {k: f[k] for k in ("pressure_kgcm2", "level_pct", "temperature_c")},
+        "target": f["target"],
+        "max_heatup_rate_c_per_h": e.max_heatup_rate_c_per_h,
+        "device_travel": e.device_travel,
+    }
+
+
+def write_records(eps: list[Episode], directory: Path, stem: str) -> list[Path]:
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for e in eps:
+        path = directory / f"{stem}-seed{e.seed}.csv"
+        with path.open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(TRACE_COLUMNS)
+            writer.writerows(e.record.tolist() if e.record is not None else [])
+        paths.append(path)
+    return paths
+
+
+def table(result: dict[str, Any]) -> str:
+    m = result["metrics"]
+    lo, hi = m["success_ci95"]
+    v = ", ".join(f"{k} {x:.0%}" for k, x in m["violations"].items() if x)
+    t = m["median_time_to_reach_s"]
+
+    def minutes(x: float | None) -> str:
+        return "—" if x is None else f"{x / 60:.0f} min"
+
+    lines = [
+        f"controller {result['controller']} on {result['suite']}: {m['episodes']} episodes, "
+        f"seed {result['seed']}",
+        f"  success            {m['success_rate']:.1%}  (95% CI {lo:.1%}–{hi:.1%})",
+        f"  violations         {m['violation_rate']:.1%}" + (f"  ({v})" if v else ""),
+        "  objectives met     "
+        + "  ".join(f"{k} {x:.0%}" for k, x in m["objective_met_rate"].items()),
+        "  median time to     " + "  ".join(f"{k} {minutes(t[k])}" for k in t),
+        "  final |deviation|  "
+        + "  ".join(f"{k} {x:.2f}" for k, x in m["final_abs_deviation_median"].items()),
+        f"  max heat-up rate   {m['max_heatup_rate_c_per_h']:.1f} °C/h",
+        f"  device travel      {m['device_travel_mean']['total']:.1f} strokes per episode",
+        f"  return             {m['return_mean']:.0f} ± {m['return_std']:.0f}",
+    ]
+    return "\n".join(lines)
+
+
+def save(result: dict[str, Any], path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2) + "\n")
