@@ -6,7 +6,7 @@ PYTHON ?= python3
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test lint format bench plant-report clean
+.PHONY: venv test lint format bench plant-report train evaluate clean
 
 venv: $(VENV)/.installed
 
@@ -32,6 +32,23 @@ format: venv
 
 bench: venv
 	$(PY) -m npprl.bench.plant
+	$(PY) -m npprl.bench.env
+	$(PY) -m npprl.bench.train
+
+# The main job: train the fast preset from scratch, then evaluate the result on every suite.
+RUN ?= runs/fast-seed0
+SUITES := paper-heatup table1 cooldown-a cooldown-b target-steps robustness
+train: venv
+	$(PY) -m npprl.cli train --preset fast --seed 0 --out $(RUN) --overwrite
+	$(MAKE) evaluate CONTROLLER=$(RUN)
+	$(PY) -m npprl.cli report $(RUN)
+
+CONTROLLER ?= pretrained
+evaluate: venv
+	@for suite in $(SUITES); do \
+	  $(PY) -m npprl.cli evaluate --controller $(CONTROLLER) --suite $$suite --episodes 100 \
+	    --json $(RUN)/evaluation/$$suite.json || exit 1; \
+	done
 
 plant-report: venv
 	$(PY) -m npprl.plant.report --out docs

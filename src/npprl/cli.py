@@ -107,6 +107,18 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report(args: argparse.Namespace) -> int:
+    from npprl.evaluation.report import write_report
+
+    try:
+        path = write_report(args.run, args.out)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"npprl report: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="npprl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -144,6 +156,10 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--json", type=Path, help="write the evaluation JSON here")
     e.add_argument("--records", type=Path, help="write each episode's per-second CSV here")
     e.set_defaults(func=_evaluate)
+    r = sub.add_parser("report", help="write one self-contained HTML report of a run")
+    r.add_argument("run", type=Path, help="a run folder of npprl train")
+    r.add_argument("--out", type=Path, help="default: RUN/report.html")
+    r.set_defaults(func=_report)
     args = parser.parse_args(argv)
     code: int = args.func(args)
     return code

@@ -11,10 +11,11 @@ from numpy.typing import NDArray
 
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.pretrained import load_pretrained
+from npprl.baselines.pi import PIController
 from npprl.envs.mdp import FEATURES
 
 Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
-NAMES = ("pretrained", "random", "hold")
+NAMES = ("pretrained", "pi", "random", "hold")
 
 
 @dataclass(frozen=True)
@@ -31,10 +32,12 @@ def _actor(policy: ActorPolicy, name: str) -> ControllerSpec:
 
 
 def make(spec: str, seed: int = 0) -> ControllerSpec:
-    """'pretrained', 'random', 'hold', or a path: a folder with actor.json/actor.pt (as
+    """'pretrained', 'pi', 'random', 'hold', or a path: a folder with actor.json/actor.pt (as
     ``npprl train`` writes under RUN/actor) or a run folder containing one."""
     if spec == "pretrained":
         return _actor(load_pretrained(), "pretrained")
+    if spec == "pi":
+        return ControllerSpec("pi", PIController(), False)
     if spec == "random":
         rng = np.random.default_rng(seed)
         return ControllerSpec(

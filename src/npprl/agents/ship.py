@@ -1,0 +1,66 @@
+"""Ship a trained run's actor as the package's pretrained agent.
+
+    python -m npprl.agents.ship runs/fast-seed0 [--name fast]
+
+Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/`` and writes
+``card.json`` next to them: the training command, seed, preset, wall time and the run's test
+evaluation (from RUN/eval.json), so that the shipped weights say how they were made.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import tomllib
+from pathlib import Path
+from typing import Any
+
+PACKAGE_DIR = Path(__file__).parent / "pretrained"
+
+
+def ship(run: Path, name: str = "fast") -> Path:
+    actor = run / "actor"
+    for required in (
+        actor / "actor.pt",
+        actor / "actor.json",
+        run / "eval.json",
+        run / "config.toml",
+    ):
+        if not required.exists():
+            raise FileNotFoundError(f"{required} missing: is {run} a finished npprl train run?")
+    target = PACKAGE_DIR / name
+    target.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(actor / "actor.pt", target / "actor.pt")
+    shutil.copy2(actor / "actor.json", target / "actor.json")
+    evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
+    with (run / "config.toml").open("rb") as fh:
+        config = tomllib.load(fh)
+    card = {
+        "name": name,
+        "command": config["command"],
+        "seed": config["seed"],
+        "versions": {k: config[k] for k in ("npprl", "stable_baselines3", "torch", "python")},
+        "machine": config["machine"],
+        "preset": config["preset"],
+        "trained_transitions": evaluation["timesteps"],
+        "selected_checkpoint_transitions": evaluation["actor"]["timesteps"],
+        "train_wall_s": evaluation["state"]["wall_s"],
+        "best_validation_success": evaluation.get("best_validation_success"),
+        "test": evaluation["test"],
+        "test_seeds": evaluation["test_seeds"],
+    }
+    (target / "card.json").write_text(json.dumps(card, indent=2) + "\n")
+    return target
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path)
+    parser.add_argument("--name", default="fast")
+    args = parser.parse_args(argv)
+    print(f"shipped {args.run} as {ship(args.run, args.name)}")
+
+
+if __name__ == "__main__":
+    main()

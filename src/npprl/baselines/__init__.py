@@ -1,0 +1,1 @@
+"""Classical controllers to measure the agents against."""

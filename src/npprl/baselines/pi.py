@@ -1,0 +1,100 @@
+"""The multi-loop PI controller a plant engineer would write for this operation.
+
+* pressure -> heater and spray, split range: one PI output u; heater = u for u > 0, spray =
+  −u for u < 0 (the backup heaters stay on, so holding pressure needs some spray);
+* level -> charging, around a fixed letdown bias;
+* temperature -> RHR Hx discharge valve (more Hx flow cools).
+
+The pressure setpoint is held ``pt_margin_kgcm2`` inside the PT curve at the current
+temperature (an engineer would not chase a target the limits forbid yet).
+
+Anti-windup by conditional integration: the integral stops growing while the output is
+saturated in the direction the error pushes. One set of gains for every scenario, tuned on
+the model by ``python -m npprl.baselines.tune`` (docs/results.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from npprl.envs.mdp import denormalize_goal
+from npprl.plant import pt_bounds
+
+
+@dataclass(frozen=True)
+class PIGains:
+    """Gains per 60-s step; errors in kg/cm², %, °C; outputs in setpoint units [0, 1].
+
+    Defaults: the result of ``python -m npprl.baselines.tune --episodes 30 --rounds 1``
+    from the hand-set start (0.15, 0.02, 0.05, 0.004, 0.06, 0.004) (docs/results.md)."""
+
+    pressure_kp: float = 0.3
+    pressure_ki: float = 0.04
+    level_kp: float = 0.1
+    level_ki: float = 0.008
+    temperature_kp: float = 0.12
+    temperature_ki: float = 0.008
+    letdown_bias: float = 0.5
+    charging_bias: float = 0.5
+    rhr_bias: float = 0.5
+    pt_margin_kgcm2: float = 1.5
+
+
+class PIController:
+    """Batched multi-loop PI: call it with a batched observation, get actions in [−1, 1].
+
+    Keeps one integrator per sub-environment; ``reset(mask)`` clears them (done by the first
+    call and whenever the batch size changes)."""
+
+    def __init__(self, gains: PIGains | None = None) -> None:
+        self.gains = gains or PIGains()
+        self.integral = np.zeros((0, 3))
+
+    def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
+        if mask is None:
+            self.integral[:] = 0.0
+        else:
+            self.integral[mask] = 0.0
+
+    def __call__(self, obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
+        current = denormalize_goal(np.atleast_2d(obs["achieved_goal"]))
+        target = denormalize_goal(np.atleast_2d(obs["desired_goal"]))
+        n = current.shape[0]
+        if self.integral.shape[0] != n:
+            self.integral = np.zeros((n, 3))
+        g = self.gains
+        lower, upper = pt_bounds(current[:, 2])
+        target = target.copy()
+        target[:, 0] = np.clip(
+            target[:, 0],
+            lower + g.pt_margin_kgcm2,
+            np.maximum(upper - g.pt_margin_kgcm2, lower + g.pt_margin_kgcm2),
+        )
+        error = target - current
+        kp = np.array([g.pressure_kp, g.level_kp, g.temperature_kp])
+        ki = np.array([g.pressure_ki, g.level_ki, g.temperature_ki])
+        bias = np.array([0.0, g.charging_bias, g.rhr_bias])
+        sign = np.array([1.0, 1.0, -1.0])  # more RHR flow lowers temperature
+        lo = np.array([-1.0, 0.0, 0.0])
+        out = bias + sign * (kp * error + self.integral)
+        proposed = self.integral + ki * error
+        trial = bias + sign * (kp * error + proposed)
+        # integrate unless that pushes a saturated output further out
+        windup = ((trial > 1.0) & (trial > out)) | ((trial < lo) & (trial < out))
+        self.integral = np.where(windup, self.integral, proposed)
+        out = np.clip(bias + sign * (kp * error + self.integral), lo, 1.0)
+        setpoints = np.empty((n, 5))
+        setpoints[:, 0] = out[:, 1]  # charging
+        setpoints[:, 1] = g.letdown_bias
+        setpoints[:, 2] = np.clip(out[:, 0], 0.0, 1.0)  # heater
+        setpoints[:, 3] = out[:, 2]  # RHR Hx discharge
+        setpoints[:, 4] = np.clip(-out[:, 0], 0.0, 1.0)  # spray
+        action = 2.0 * setpoints - 1.0
+        return (
+            action[0].astype(np.float32)
+            if np.ndim(obs["achieved_goal"]) == 1
+            else action.astype(np.float32)
+        )

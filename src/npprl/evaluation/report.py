@@ -1,0 +1,145 @@
+"""``npprl report RUN_DIR``: one self-contained HTML report of a training run (figures
+embedded, tables, configuration)."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from npprl.agents.actor import ActorPolicy
+from npprl.agents.training import TEST_SEED
+from npprl.envs.rollout import run_episodes
+from npprl.evaluation import plots
+
+
+def _img(path: Path, alt: str) -> str:
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return (
+        f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{html.escape(alt)}</figcaption></figure>"
+    )
+
+
+def _table(rows: list[list[Any]], header: list[str]) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(_fmt(c))}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.3g}" if abs(value) < 1000 else f"{value:,.0f}"
+    return str(value)
+
+
+def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
+    """Write RUN/report.html (or ``out``) and return its path."""
+    for required in ("config.toml", "progress.csv", "actor/actor.json"):
+        if not (run / required).exists():
+            raise FileNotFoundError(f"{run / required} missing: not an npprl train run folder")
+    out = out or run / "report.html"
+    actor = ActorPolicy.load(run / "actor")
+    seeds = [TEST_SEED + k for k in range(episodes)]
+    eps = run_episodes(
+        lambda o: actor.predict(o)[0], seeds, observe_devices=actor.observe_devices, record=True
+    )
+    parts = [f"<h1>npprl training run: {html.escape(str(run))}</h1>"]
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        parts.append("<h2>Training</h2>")
+        parts.append(
+            _img(
+                plots.training_curves(run / "progress.csv", d / "curves.png"),
+                "Episode reward by term during training (paper Fig. 4)",
+            )
+        )
+        if (run / "validation.csv").exists():
+            with (run / "validation.csv").open() as fh:
+                rows = list(csv.reader(fh))
+            parts.append("<h3>Validation (30 fixed episodes, deterministic)</h3>")
+            parts.append(_table([[float(c) for c in r] for r in rows[1:]], rows[0]))
+        if (run / "eval.json").exists():
+            ev = json.loads((run / "eval.json").read_text())
+            parts.append("<h2>Test on unseen episodes</h2>")
+            parts.append(
+                _table([[k, v] for k, v in ev.get("test", {}).items()], ["metric", "value"])
+            )
+        suites = (
+            sorted((run / "evaluation").glob("*.json")) if (run / "evaluation").exists() else []
+        )
+        if suites:
+            results = {p.stem: json.loads(p.read_text())["metrics"] for p in suites}
+            parts.append("<h2>Evaluation suites</h2>")
+            parts.append(
+                _table(
+                    [
+                        [
+                            s,
+                            m["episodes"],
+                            m["success_rate"],
+                            f"{m['success_ci95'][0]:.2f}–{m['success_ci95'][1]:.2f}",
+                            m["violation_rate"],
+                            m["device_travel_mean"]["total"],
+                            m["return_mean"],
+                        ]
+                        for s, m in results.items()
+                    ],
+                    [
+                        "suite",
+                        "episodes",
+                        "success",
+                        "95% CI",
+                        "violations",
+                        "device travel",
+                        "return",
+                    ],
+                )
+            )
+            parts.append(
+                _img(
+                    plots.comparison({"agent": results}, d / "suites.png"),
+                    "Success and violation rate by suite",
+                )
+            )
+        parts.append("<h2>Operating records</h2>")
+        parts.append(
+            _img(
+                plots.pt_diagram(
+                    [e.record for e in eps if e.record is not None],
+                    d / "pt.png",
+                    [f"seed {e.seed}" for e in eps],
+                ),
+                f"{episodes} test episodes in the PT plane",
+            )
+        )
+        first = eps[0]
+        if first.record is not None:
+            parts.append(
+                _img(
+                    plots.operating_record(
+                        first.record, d / "record.png", f"test episode, seed {first.seed}"
+                    ),
+                    "Operating record of a test episode (paper Figs. 5–8)",
+                )
+            )
+    parts.append("<h2>Configuration</h2>")
+    parts.append(f"<pre>{html.escape((run / 'config.toml').read_text())}</pre>")
+    style = (
+        "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
+        "img{max-width:100%}table{border-collapse:collapse;margin:1em 0}"
+        "td,th{border:1px solid #ccc;padding:3px 8px;font-size:13px}"
+        "pre{background:#f6f6f6;padding:1em;font-size:12px;overflow-x:auto}"
+    )
+    out.write_text(
+        "<!doctype html><html><head><meta charset='utf-8'><title>npprl report"
+        f"</title><style>{style}</style></head><body>{''.join(parts)}"
+        "</body></html>\n"
+    )
+    return out
