@@ -119,6 +119,50 @@ def _report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _console(args: argparse.Namespace) -> int:
+    import ipaddress
+
+    import uvicorn
+
+    from npprl.agents.actor import ActorPolicy
+    from npprl.agents.pretrained import load_pretrained
+    from npprl.console.server import create_app
+    from npprl.console.session import ConsoleSession
+
+    agent = None
+    mode = args.controller
+    try:
+        if args.controller not in ("pi", "manual"):
+            agent = (
+                load_pretrained()
+                if args.controller == "pretrained"
+                else ActorPolicy.load(_actor_dir(Path(args.controller)))
+            )
+            mode = "agent"
+        elif args.agent:
+            agent = load_pretrained()
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"npprl console: {exc}", file=sys.stderr)
+        return 2
+    try:
+        loopback = ipaddress.ip_address(args.host).is_loopback
+    except ValueError:
+        loopback = args.host == "localhost"
+    if not loopback:
+        print(f"npprl console: serving on {args.host}, not only this machine", file=sys.stderr)
+    app = create_app(ConsoleSession(agent, mode))
+    print(f"npprl console on http://{args.host}:{args.port}/  (Ctrl-C to stop)")
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
+    return 0
+
+
+def _actor_dir(path: Path) -> Path:
+    for candidate in (path, path / "actor"):
+        if (candidate / "actor.json").exists():
+            return candidate
+    raise FileNotFoundError(f"{path}: no actor.json here or in {path / 'actor'}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="npprl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -160,6 +204,19 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("run", type=Path, help="a run folder of npprl train")
     r.add_argument("--out", type=Path, help="default: RUN/report.html")
     r.set_defaults(func=_report)
+    c = sub.add_parser("console", help="the operator's web console")
+    c.add_argument("--host", default="127.0.0.1", help="default: loopback only")
+    c.add_argument("--port", type=int, default=8050)
+    c.add_argument(
+        "--controller", default="pretrained", help="pretrained, pi, manual, or a run/actor folder"
+    )
+    c.add_argument(
+        "--no-agent",
+        dest="agent",
+        action="store_false",
+        help="with pi or manual: do not load the pretrained agent",
+    )
+    c.set_defaults(func=_console)
     args = parser.parse_args(argv)
     code: int = args.func(args)
     return code

@@ -237,6 +237,18 @@ class HeatupCore:
         terminated = (now.code != _NO_VIOLATION) | ~now.valid
         return reward, terminated
 
+    def advance_plant(self, setpoints: NDArray[np.float64], seconds: int) -> None:
+        """Advance the plants ``seconds`` with setpoints in [0, 1], outside the 60-s agent
+        step (the operator console runs second by second); target schedules apply."""
+        self.plant.step(setpoints, seconds=seconds)
+        self._apply_schedules()
+        self._now = None
+
+    def mark_decision(self) -> None:
+        """The current values become the reference of the 60-s change features."""
+        self.previous = self.values()
+        self._now = None
+
     def _step_traced(self, setpoints: NDArray[np.float64]) -> None:
         rows: list[list[NDArray[np.float64]]] = [[] for _ in range(self.n)]
         for _ in range(AGENT_STEP_S):

@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.agents.actor import ActorPolicy
-from npprl.agents.pretrained import load_pretrained
+from npprl.agents.pretrained import PRETRAINED, load_pretrained
 from npprl.baselines.pi import PIController
 from npprl.envs.mdp import FEATURES
 
@@ -32,10 +32,12 @@ def _actor(policy: ActorPolicy, name: str) -> ControllerSpec:
 
 
 def make(spec: str, seed: int = 0) -> ControllerSpec:
-    """'pretrained', 'pi', 'random', 'hold', or a path: a folder with actor.json/actor.pt (as
+    """'pretrained' (or 'pretrained:NAME' for another shipped agent), 'pi', 'random',
+    'hold', or a path: a folder with actor.json/actor.pt (as
     ``npprl train`` writes under RUN/actor) or a run folder containing one."""
-    if spec == "pretrained":
-        return _actor(load_pretrained(), "pretrained")
+    if spec == "pretrained" or spec.startswith("pretrained:"):
+        name = spec.partition(":")[2] or PRETRAINED
+        return _actor(load_pretrained(name), spec)
     if spec == "pi":
         return ControllerSpec("pi", PIController(), False)
     if spec == "random":

@@ -1,0 +1,227 @@
+// npprl operator console: state over a WebSocket, commands over the HTTP API.
+"use strict";
+const DEVICES = ["charging", "letdown", "heater", "rhr_hx_discharge", "spray"];
+const KEYS = ["pressure_kgcm2", "level_pct", "temperature_c"];
+const TOL = [1.0, 2.0, 3.0];
+let limits = null;
+let trend = [];
+window.consoleState = null;
+
+function $(id) { return document.getElementById(id); }
+
+function message(text, kind) {
+  const m = $("message");
+  m.textContent = text;
+  m.className = kind || "";
+}
+
+async function api(path, body) {
+  const response = await fetch(path, {
+    method: body === undefined ? "GET" : "POST",
+    headers: { "Content-Type": "application/json" },
+    body: body === undefined ? undefined : JSON.stringify(body),
+  });
+  const data = await response.json().catch(() => ({}));
+  if (!response.ok) {
+    const detail = Array.isArray(data.detail)
+      ? data.detail.map((d) => `${d.loc.slice(1).join(".")}: ${d.msg}`).join("; ")
+      : data.detail || response.statusText;
+    throw new Error(detail);
+  }
+  return data;
+}
+
+async function command(path, body, ok) {
+  try {
+    const state = await api(path, body);
+    apply(state, false);
+    if (ok) message(ok, "info");
+  } catch (err) {
+    message(`Refused: ${err.message}`, "error");
+  }
+}
+
+function apply(state, incremental) {
+  if (incremental && state.trend_from > 0) trend = trend.concat(state.trend);
+  else if (state.trend_from === 0) trend = state.trend.slice();
+  window.consoleState = Object.assign({}, state, { trend_points: trend.length });
+  $("time").textContent = `${(state.time_s / 3600).toFixed(2)} h`;
+  $("rate").textContent = `${state.heatup_rate_c_per_h.toFixed(1)} °C/h`;
+  $("met").textContent = "met: " + ["pressure", "level", "temperature"]
+    .map((o) => `${o} ${state.objectives_met[o] ? "✔" : "✘"}`).join("  ");
+  const v = $("violation");
+  v.textContent = state.violation ? `VIOLATION: ${state.violation}` : (state.stopped ? `stopped: ${state.stopped}` : "no violation");
+  v.className = state.violation || state.stopped ? "bad" : "ok";
+  document.querySelectorAll("input[name=mode]").forEach((r) => {
+    r.checked = r.value === state.mode;
+    if (r.value === "agent") r.disabled = !state.agent_available;
+  });
+  $("manual").disabled = state.mode !== "manual";
+  if (document.activeElement.tagName !== "SELECT") $("speed").value = state.speed;
+  DEVICES.forEach((d) => {
+    const s = $(`slider-${d}`);
+    if (s && (state.mode !== "manual" || document.activeElement !== s)) {
+      if (state.mode !== "manual") s.value = state.setpoints[d];
+      $(`value-${d}`).textContent = state.devices[d].toFixed(2);
+    }
+  });
+  ["p", "v", "t"].forEach((k, i) => {
+    const input = $(`t-${k}`);
+    if (document.activeElement !== input && !input.dataset.edited) input.placeholder = state.target[KEYS[i]].toFixed(1);
+  });
+  draw(state);
+}
+
+function axes(ctx, x0, y0, w, h, ymin, ymax, label) {
+  ctx.strokeStyle = "#99a"; ctx.strokeRect(x0, y0, w, h);
+  ctx.fillStyle = "#334"; ctx.font = "11px sans-serif";
+  ctx.fillText(label, x0 + 4, y0 + 12);
+  ctx.fillText(ymax.toFixed(0), x0 - 30, y0 + 10); ctx.fillText(ymin.toFixed(0), x0 - 30, y0 + h);
+}
+
+function drawTrend() {
+  const c = $("trend"), ctx = c.getContext("2d");
+  ctx.clearRect(0, 0, c.width, c.height);
+  if (trend.length === 0) return;
+  const t0 = trend[0].t, t1 = Math.max(trend[trend.length - 1].t, t0 + 3600);
+  const names = ["PZR pressure [kg/cm²]", "PZR level [%]", "RCS temperature [°C]"];
+  const x0 = 45, w = c.width - 60, h = (c.height - 40) / 3 - 10;
+  for (let k = 0; k < 3; k++) {
+    const y0 = 10 + k * (h + 15);
+    let lo = Infinity, hi = -Infinity;
+    trend.forEach((p) => { lo = Math.min(lo, p.v[k], p.target[k] - TOL[k]); hi = Math.max(hi, p.v[k], p.target[k] + TOL[k]); });
+    if (k === 1) { lo = Math.min(lo, 15); hi = Math.max(hi, 100); }
+    const pad = (hi - lo) * 0.1 + 0.5; lo -= pad; hi += pad;
+    const X = (t) => x0 + (t - t0) / (t1 - t0) * w, Y = (v) => y0 + h - (v - lo) / (hi - lo) * h;
+    axes(ctx, x0, y0, w, h, lo, hi, names[k]);
+    ctx.fillStyle = "rgba(76,175,80,0.22)";
+    for (let i = 1; i < trend.length; i++) {
+      const a = trend[i - 1], b = trend[i];
+      ctx.fillRect(X(a.t), Y(a.target[k] + TOL[k]), Math.max(X(b.t) - X(a.t), 1), Y(a.target[k] - TOL[k]) - Y(a.target[k] + TOL[k]));
+    }
+    if (k === 1 && limits) {
+      ctx.strokeStyle = "#d32f2f"; ctx.setLineDash([4, 3]);
+      limits.level.forEach((l) => { ctx.beginPath(); ctx.moveTo(x0, Y(l)); ctx.lineTo(x0 + w, Y(l)); ctx.stroke(); });
+      ctx.setLineDash([]);
+    }
+    ctx.strokeStyle = "#1565c0"; ctx.lineWidth = 1.5; ctx.beginPath();
+    trend.forEach((p, i) => (i ? ctx.lineTo(X(p.t), Y(p.v[k])) : ctx.moveTo(X(p.t), Y(p.v[k]))));
+    ctx.stroke(); ctx.lineWidth = 1;
+  }
+  ctx.fillStyle = "#334";
+  ctx.fillText(`${(t0 / 3600).toFixed(1)} h`, x0, c.height - 5);
+  ctx.fillText(`${(t1 / 3600).toFixed(1)} h`, x0 + w - 30, c.height - 5);
+}
+
+function interp(points, t) {
+  if (t <= points[0][0]) return points[0][1];
+  for (let i = 1; i < points.length; i++) {
+    if (t <= points[i][0]) {
+      const [ta, pa] = points[i - 1], [tb, pb] = points[i];
+      return pa + (pb - pa) * (t - ta) / (tb - ta);
+    }
+  }
+  return points[points.length - 1][1];
+}
+
+function drawPT(state) {
+  const c = $("pt"), ctx = c.getContext("2d");
+  ctx.clearRect(0, 0, c.width, c.height);
+  if (!limits) return;
+  const x0 = 40, y0 = 10, w = c.width - 50, h = c.height - 40, tmin = 60, tmax = 220, pmin = 10, pmax = 60;
+  const X = (t) => x0 + (t - tmin) / (tmax - tmin) * w, Y = (p) => y0 + h - (p - pmin) / (pmax - pmin) * h;
+  axes(ctx, x0, y0, w, h, pmin, pmax, "P [kg/cm²] vs T [°C]");
+  ["pt_lower", "pt_upper"].forEach((key) => {
+    ctx.strokeStyle = "#d32f2f"; ctx.beginPath();
+    for (let t = tmin; t <= tmax; t += 2) {
+      const p = Math.min(interp(limits[key], t), pmax);
+      t === tmin ? ctx.moveTo(X(t), Y(p)) : ctx.lineTo(X(t), Y(p));
+    }
+    ctx.stroke();
+  });
+  ctx.strokeStyle = "#1565c0"; ctx.beginPath();
+  trend.forEach((p, i) => (i ? ctx.lineTo(X(p.v[2]), Y(p.v[0])) : ctx.moveTo(X(p.v[2]), Y(p.v[0]))));
+  ctx.stroke();
+  const v = state.values, tg = state.target;
+  ctx.fillStyle = "#1565c0"; ctx.beginPath(); ctx.arc(X(v.temperature_c), Y(v.pressure_kgcm2), 4, 0, 7); ctx.fill();
+  ctx.strokeStyle = "#2e7d32"; ctx.strokeRect(X(tg.temperature_c - 3), Y(tg.pressure_kgcm2 + 1), X(tg.temperature_c + 3) - X(tg.temperature_c - 3), Y(tg.pressure_kgcm2 - 1) - Y(tg.pressure_kgcm2 + 1));
+  ctx.fillStyle = "#334"; ctx.fillText(`${tmin}`, x0, c.height - 15); ctx.fillText(`${tmax} °C`, x0 + w - 35, c.height - 15);
+}
+
+function drawDevices(state) {
+  const c = $("devices"), ctx = c.getContext("2d");
+  ctx.clearRect(0, 0, c.width, c.height);
+  ctx.font = "11px sans-serif";
+  DEVICES.forEach((d, i) => {
+    const y = 20 + i * 52, x0 = 120, w = c.width - 140;
+    ctx.fillStyle = "#334"; ctx.fillText(d, 5, y + 14);
+    ctx.strokeStyle = "#99a"; ctx.strokeRect(x0, y, w, 20);
+    ctx.fillStyle = "#42a5f5"; ctx.fillRect(x0, y, w * state.devices[d], 20);
+    ctx.fillStyle = "#e65100"; ctx.fillRect(x0 + w * state.setpoints[d] - 1, y - 4, 3, 28);
+    ctx.fillStyle = "#334"; ctx.fillText(`${(100 * state.devices[d]).toFixed(0)}%`, x0 + w + 3, y + 14);
+  });
+  ctx.fillText("bar: position, orange: setpoint", 5, c.height - 5);
+}
+
+function draw(state) { drawTrend(); drawPT(state); drawDevices(state); }
+
+function sliders() {
+  const box = $("sliders");
+  DEVICES.forEach((d) => {
+    const label = document.createElement("label");
+    label.innerHTML = `<span>${d}</span><input id="slider-${d}" type="range" min="0" max="1" step="0.01"><b id="value-${d}">–</b>`;
+    box.appendChild(label);
+    label.querySelector("input").addEventListener("change", () => {
+      const devices = DEVICES.map((x) => parseFloat($(`slider-${x}`).value));
+      command("/api/manual", { devices }, `manual devices set`);
+    });
+  });
+}
+
+function number(id) {
+  const text = $(id).value.trim();
+  return text === "" ? undefined : text;
+}
+
+async function init() {
+  sliders();
+  limits = await api("/api/limits");
+  limits.snapshots.forEach((s) => $("snapshot").add(new Option(s, s)));
+  Object.entries(limits.scenarios).forEach(([n, d]) => $("scenario").add(new Option(n, n)));
+  $("range-v").textContent = `allowed ${limits.target_level_pct[0]}–${limits.target_level_pct[1]} %`;
+  $("range-t").textContent = `allowed ${limits.target_temperature_c[0]}–${limits.target_temperature_c[1]} °C`;
+  $("range-p").textContent = "allowed: inside the PT curve at the target temperature, ±1 kg/cm²";
+  $("targets").addEventListener("submit", (e) => {
+    e.preventDefault();
+    const body = {};
+    [["t-p", KEYS[0]], ["t-v", KEYS[1]], ["t-t", KEYS[2]]].forEach(([id, key]) => {
+      const v = number(id);
+      if (v !== undefined) body[key] = isNaN(Number(v)) ? v : Number(v);
+    });
+    command("/api/targets", body, "targets set").then(() => {
+      ["t-p", "t-v", "t-t"].forEach((id) => { $(id).value = ""; });
+    });
+  });
+  document.querySelectorAll("input[name=mode]").forEach((r) =>
+    r.addEventListener("change", () => command("/api/controller", { mode: r.value }, `controller: ${r.value}`)));
+  $("speed").addEventListener("change", () => command("/api/speed", { speed: $("speed").value }, `speed ${$("speed").value}`));
+  $("pause").addEventListener("click", () => command("/api/pause", {}, "paused"));
+  $("resume").addEventListener("click", () => command("/api/resume", {}, "running"));
+  $("reset").addEventListener("click", () => command("/api/reset", { initial_condition: $("snapshot").value }, "reset").then(connect));
+  $("reset-state").addEventListener("click", () => command("/api/reset", { initial_condition: {
+    pressure_kgcm2: Number($("s-p").value), level_pct: Number($("s-v").value),
+    temperature_c: Number($("s-t").value), steady: $("s-steady").checked } }, "reset").then(connect));
+  $("load-scenario").addEventListener("click", () => command("/api/scenario", { name: $("scenario").value }, "scenario loaded").then(connect));
+  connect();
+}
+
+let socket = null;
+function connect() {
+  if (socket) { socket.onclose = null; socket.close(); }
+  socket = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`);
+  socket.onopen = () => { $("conn").textContent = "live"; $("conn").className = "ok"; };
+  socket.onmessage = (e) => apply(JSON.parse(e.data), true);
+  socket.onclose = () => { $("conn").textContent = "disconnected"; $("conn").className = "bad"; setTimeout(connect, 1000); };
+}
+
+init();

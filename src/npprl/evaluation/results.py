@@ -1,0 +1,136 @@
+"""Regenerate docs/results.md's tables and figures: every controller on every suite.
+
+    python -m npprl.evaluation.results [--episodes 100] [--out docs] [--run runs/fast-seed0]
+
+Controllers: the shipped agent (``pretrained``), SAC without HER trained with the same
+budget (``pretrained:fast-noher``), the tuned PI, random. Episodes of suite s use seeds
+20,000,000 + k (never seen in training, validation, testing or PI tuning). ``--run`` adds
+the training curves of that run folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from npprl.envs.rollout import run_episodes
+from npprl.evaluation import plots, suites
+from npprl.evaluation.controllers import make
+from npprl.evaluation.run import evaluate
+from npprl.plant.report import fill
+
+CONTROLLERS = {
+    "agent (SAC+HER)": "pretrained",
+    "SAC without HER": "pretrained:fast-noher",
+    "PI": "pi",
+    "random": "random",
+}
+SEED = 20_000_000
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def tables(results: dict[str, dict[str, dict[str, Any]]]) -> str:
+    names = list(results)
+    suite_names = list(next(iter(results.values())))
+    out = ["| suite | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for s in suite_names:
+        cells = []
+        for c in names:
+            m = results[c][s]
+            lo, hi = m["success_ci95"]
+            cells.append(
+                f"{_pct(m['success_rate'])} [{_pct(lo)}–{_pct(hi)}], "
+                f"viol. {_pct(m['violation_rate'])}"
+            )
+        out.append(f"| {s} | " + " | ".join(cells) + " |")
+    out.append("")
+    out.append("Success [95% Wilson interval], violations. Details per controller:")
+    out.append("")
+    header = (
+        "| controller | suite | P / V / T met | median time to all three | "
+        "violations by kind | device travel per episode | return |"
+    )
+    out += [header, "|---|---|---|---|---|---|---|"]
+    for c in names:
+        for s in suite_names:
+            m = results[c][s]
+            met = " / ".join(
+                _pct(m["objective_met_rate"][o]) for o in ("pressure", "level", "temperature")
+            )
+            t = m["median_time_to_reach_s"]["all"]
+            kinds = ", ".join(f"{k} {_pct(v)}" for k, v in m["violations"].items() if v) or "—"
+            out.append(
+                f"| {c} | {s} | {met} | {'—' if t is None else f'{t / 60:.0f} min'} | "
+                f"{kinds} | {m['device_travel_mean']['total']:.1f} | "
+                f"{m['return_mean']:.0f} |"
+            )
+    return "\n".join(out) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--out", type=Path, default=Path("docs"))
+    parser.add_argument("--run", type=Path, help="training run folder for the curves")
+    args = parser.parse_args(argv)
+    figures = args.out / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
+    results: dict[str, dict[str, dict[str, Any]]] = {}
+    for label, spec in CONTROLLERS.items():
+        results[label] = {}
+        for suite in suites.SUITES:
+            r = evaluate(spec, suite, args.episodes, SEED)
+            results[label][suite] = r["metrics"]
+            print(
+                f"{label:>16} {suite:>13}: success {r['metrics']['success_rate']:.0%} "
+                f"violations {r['metrics']['violation_rate']:.0%}"
+            )
+    (args.out / "results.json").write_text(
+        json.dumps(
+            {
+                "seed": SEED,
+                "episodes": args.episodes,
+                "controllers": CONTROLLERS,
+                "metrics": results,
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+    plots.comparison(results, figures / "results-comparison.png")
+    agent = make("pretrained")
+    for suite in ("cooldown-a", "cooldown-b", "table1", "target-steps"):
+        plan = suites.episodes(suite, 1, SEED)
+        (episode,) = run_episodes(
+            agent.act, plan.seeds, plan.options, observe_devices=agent.observe_devices, record=True
+        )
+        assert episode.record is not None
+        plots.operating_record(
+            episode.record, figures / f"record-agent-{suite}.png", f"agent, {suite}, seed {SEED}"
+        )
+    plan = suites.episodes("paper-heatup", 12, SEED)
+    eps = run_episodes(
+        agent.act, plan.seeds, plan.options, observe_devices=agent.observe_devices, record=True
+    )
+    plots.pt_diagram(
+        [e.record for e in eps if e.record is not None], figures / "pt-agent-paper-heatup.png"
+    )
+    first = eps[0].record
+    assert first is not None
+    plots.operating_record(
+        first, figures / "record-agent-paper-heatup.png", f"agent, paper-heatup, seed {SEED}"
+    )
+    if args.run:
+        plots.training_curves(args.run / "progress.csv", figures / "training-curves.png")
+    doc = args.out / "results.md"
+    doc.write_text(fill(doc.read_text(), "results", tables(results)))
+    print(f"updated {doc}")
+
+
+if __name__ == "__main__":
+    main()

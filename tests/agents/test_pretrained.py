@@ -1,0 +1,55 @@
+"""The agent shipped in the package."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+
+from npprl.agents import load_pretrained
+from npprl.agents.pretrained import pretrained_card, pretrained_dir
+from npprl.envs.rollout import run_episodes, summarize
+from npprl.envs.vector import HeatupVecEnv
+
+SEEDS = [30_000_000 + k for k in range(12)]
+
+
+def test_weights_load_without_unpickling() -> None:
+    state = th.load(pretrained_dir() / "actor.pt", map_location="cpu", weights_only=True)
+    assert all(isinstance(v, th.Tensor) for v in state.values())
+    assert (pretrained_dir() / "actor.pt").stat().st_size < 1_000_000
+
+
+def test_card_says_how_it_was_made() -> None:
+    card = pretrained_card()
+    assert card["command"].startswith("npprl train --preset fast")
+    assert isinstance(card["seed"], int)
+    assert card["preset"]["name"] == "fast"
+    assert 0.0 <= card["test"]["success_rate"] <= 1.0
+    assert card["train_wall_s"] > 0
+
+
+def test_predict_single_and_batched() -> None:
+    agent = load_pretrained()
+    env = HeatupVecEnv(num_envs=3, observe_devices=agent.observe_devices)
+    obs = env.reset()
+    batched, _ = agent.predict(obs, deterministic=True)
+    single, _ = agent.predict({k: v[1] for k, v in obs.items()}, deterministic=True)
+    assert batched.shape == (3, 5) and single.shape == (5,)
+    np.testing.assert_allclose(single, batched[1], atol=1e-6)
+    assert np.all(np.abs(batched) <= 1.0)
+
+
+def test_beats_a_random_policy_by_a_wide_margin() -> None:
+    agent = load_pretrained()
+    rng = np.random.default_rng(0)
+    trained = summarize(
+        run_episodes(lambda o: agent.predict(o)[0], SEEDS, observe_devices=agent.observe_devices)
+    )
+    random = summarize(
+        run_episodes(
+            lambda o: rng.uniform(-1, 1, (len(o["observation"]), 5)).astype(np.float32), SEEDS
+        )
+    )
+    assert trained["success_rate"] >= 0.75
+    assert trained["success_rate"] - random["success_rate"] >= 0.6
+    assert trained["mean_return"] > random["mean_return"] + 4000.0
