@@ -37,17 +37,20 @@ bench: venv
 
 # The main job: train the fast preset from scratch, then evaluate the result on every suite.
 RUN ?= runs/fast-seed0
+TRAIN_ARGS ?=
+EPISODES ?= 100
 SUITES := paper-heatup table1 cooldown-a cooldown-b target-steps robustness
 train: venv
-	$(PY) -m npprl.cli train --preset fast --seed 0 --out $(RUN) --overwrite
-	$(MAKE) evaluate CONTROLLER=$(RUN)
+	$(PY) -m npprl.cli train --preset fast --seed 0 --out $(RUN) --overwrite $(TRAIN_ARGS)
+	$(MAKE) evaluate CONTROLLER=$(RUN) EVAL_OUT=$(RUN)/evaluation
 	$(PY) -m npprl.cli report $(RUN)
 
 CONTROLLER ?= pretrained
+EVAL_OUT ?= runs/evaluation-$(notdir $(CONTROLLER))
 evaluate: venv
 	@for suite in $(SUITES); do \
-	  $(PY) -m npprl.cli evaluate --controller $(CONTROLLER) --suite $$suite --episodes 100 \
-	    --json $(RUN)/evaluation/$$suite.json || exit 1; \
+	  $(PY) -m npprl.cli evaluate --controller $(CONTROLLER) --suite $$suite \
+	    --episodes $(EPISODES) --json $(EVAL_OUT)/$$suite.json || exit 1; \
 	done
 
 plant-report: venv

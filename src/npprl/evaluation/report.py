@@ -63,7 +63,7 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
         if (run / "validation.csv").exists():
             with (run / "validation.csv").open() as fh:
                 rows = list(csv.reader(fh))
-            parts.append("<h3>Validation (30 fixed episodes, deterministic)</h3>")
+            parts.append("<h3>Validation (fixed episodes, deterministic)</h3>")
             parts.append(_table([[float(c) for c in r] for r in rows[1:]], rows[0]))
         if (run / "eval.json").exists():
             ev = json.loads((run / "eval.json").read_text())
