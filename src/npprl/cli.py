@@ -128,6 +128,7 @@ def _console(args: argparse.Namespace) -> int:
     from npprl.agents.pretrained import load_pretrained
     from npprl.console.server import create_app
     from npprl.console.session import ConsoleSession
+    from npprl.evaluation.controllers import actor_dir
 
     agent = None
     mode = args.controller
@@ -136,7 +137,7 @@ def _console(args: argparse.Namespace) -> int:
             agent = (
                 load_pretrained()
                 if args.controller == "pretrained"
-                else ActorPolicy.load(_actor_dir(Path(args.controller)))
+                else ActorPolicy.load(actor_dir(Path(args.controller)))
             )
             mode = "agent"
         elif args.agent:
@@ -154,13 +155,6 @@ def _console(args: argparse.Namespace) -> int:
     print(f"npprl console on http://{args.host}:{args.port}/  (Ctrl-C to stop)")
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
     return 0
-
-
-def _actor_dir(path: Path) -> Path:
-    for candidate in (path, path / "actor"):
-        if (candidate / "actor.json").exists():
-            return candidate
-    raise FileNotFoundError(f"{path}: no actor.json here or in {path / 'actor'}")
 
 
 def main(argv: list[str] | None = None) -> int:

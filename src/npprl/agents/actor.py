@@ -17,6 +17,17 @@ from torch import nn
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
+DEVIATION_CLIP = 10.0
+EXTRA_FEATURES = 9  # achieved, desired and deviation, 3 each
+
+
+def goal_features(
+    obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor, scale: th.Tensor
+) -> th.Tensor:
+    """observation ‖ achieved ‖ desired ‖ clip((desired − achieved) / tolerance, ±10) / 5,
+    with ``scale`` = goal half-range / tolerance (the deviation in tolerance bands)."""
+    deviation = th.clamp((desired - achieved) * scale, -DEVIATION_CLIP, DEVIATION_CLIP)
+    return th.cat([obs, achieved, desired, deviation / 5.0], dim=1)
 
 
 class GoalActor(nn.Module):
@@ -25,7 +36,7 @@ class GoalActor(nn.Module):
     def __init__(self, observation_dim: int, hidden: list[int], action_dim: int = 5) -> None:
         super().__init__()
         layers: list[nn.Module] = []
-        width = observation_dim + 9
+        width = observation_dim + EXTRA_FEATURES
         for size in hidden:
             layers += [nn.Linear(width, size), nn.ReLU()]
             width = size
@@ -36,8 +47,7 @@ class GoalActor(nn.Module):
         self.register_buffer("scale", th.as_tensor(GOAL_HALF_RANGE / TOLERANCE, dtype=th.float32))
 
     def features(self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
-        deviation = th.clamp((desired - achieved) * self.scale, -10.0, 10.0)
-        return th.cat([obs, achieved, desired, deviation / 5.0], dim=1)
+        return goal_features(obs, achieved, desired, self.scale)
 
     def forward(
         self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor

@@ -13,9 +13,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.sac.policies import MultiInputPolicy
 from torch import nn
 
+from npprl.agents.actor import EXTRA_FEATURES, goal_features
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
-
-DEVIATION_CLIP = 10.0
 
 
 class GoalDeviationExtractor(BaseFeaturesExtractor):
@@ -27,15 +26,17 @@ class GoalDeviationExtractor(BaseFeaturesExtractor):
 
     def __init__(self, observation_space: gym.spaces.Dict) -> None:
         obs_dim = int(np.prod(observation_space["observation"].shape or (0,)))
-        super().__init__(observation_space, features_dim=obs_dim + 9)
+        super().__init__(observation_space, features_dim=obs_dim + EXTRA_FEATURES)
         self.scale: th.Tensor
         self.register_buffer("scale", th.as_tensor(GOAL_HALF_RANGE / TOLERANCE, dtype=th.float32))
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
-        achieved = observations["achieved_goal"]
-        desired = observations["desired_goal"]
-        deviation = th.clamp((desired - achieved) * self.scale, -DEVIATION_CLIP, DEVIATION_CLIP)
-        return th.cat([observations["observation"], achieved, desired, deviation / 5.0], dim=1)
+        return goal_features(
+            observations["observation"],
+            observations["achieved_goal"],
+            observations["desired_goal"],
+            self.scale,
+        )
 
 
 class TwoChannelQ(nn.Module):

@@ -7,7 +7,7 @@ import asyncio
 import contextlib
 import math
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -66,10 +66,6 @@ class ScenarioIn(Strict):
 
 class StepIn(Strict):
     minutes: int = Field(ge=1, le=1440)
-
-
-def _refuse(exc: ValueError) -> HTTPException:
-    return HTTPException(status_code=422, detail=str(exc))
 
 
 def create_app(session: ConsoleSession, run: bool = True) -> FastAPI:
@@ -146,6 +142,14 @@ def create_app(session: ConsoleSession, run: bool = True) -> FastAPI:
         changed.set()
         return session.state(len(session.trend))
 
+    def act(change: Callable[[], object]) -> dict[str, Any]:
+        """Apply an operator's change; a refused value is a 422 that names it."""
+        try:
+            change()
+        except ValueError as exc:
+            raise HTTPException(status_code=422, detail=str(exc)) from None
+        return notify()
+
     @app.get("/", include_in_schema=False)
     async def index() -> FileResponse:
         return FileResponse(STATIC / "index.html")
@@ -183,27 +187,15 @@ def create_app(session: ConsoleSession, run: bool = True) -> FastAPI:
             raise HTTPException(
                 422, "give at least one of pressure_kgcm2, level_pct, temperature_c"
             )
-        try:
-            session.set_target(**given)
-        except ValueError as exc:
-            raise _refuse(exc) from None
-        return notify()
+        return act(lambda: session.set_target(**given))
 
     @app.post("/api/controller")
     async def controller(body: ControllerIn) -> dict[str, Any]:
-        try:
-            session.set_mode(body.mode)
-        except ValueError as exc:
-            raise _refuse(exc) from None
-        return notify()
+        return act(lambda: session.set_mode(body.mode))
 
     @app.post("/api/manual")
     async def manual(body: ManualIn) -> dict[str, Any]:
-        try:
-            session.set_manual(body.devices)
-        except ValueError as exc:
-            raise _refuse(exc) from None
-        return notify()
+        return act(lambda: session.set_manual(body.devices))
 
     @app.post("/api/speed")
     async def speed(body: SpeedIn) -> dict[str, Any]:
@@ -228,19 +220,11 @@ def create_app(session: ConsoleSession, run: bool = True) -> FastAPI:
     @app.post("/api/reset")
     async def reset(body: ResetIn) -> dict[str, Any]:
         ic = body.initial_condition
-        try:
-            session.reset(ic if isinstance(ic, str) else ic.model_dump())
-        except ValueError as exc:
-            raise _refuse(exc) from None
-        return notify()
+        return act(lambda: session.reset(ic if isinstance(ic, str) else ic.model_dump()))
 
     @app.post("/api/scenario")
     async def scenario(body: ScenarioIn) -> dict[str, Any]:
-        try:
-            session.scenario(body.name)
-        except ValueError as exc:
-            raise _refuse(exc) from None
-        return notify()
+        return act(lambda: session.scenario(body.name))
 
     @app.get("/api/record.csv", response_class=PlainTextResponse)
     async def record() -> PlainTextResponse:

@@ -55,11 +55,18 @@ def make(spec: str, seed: int = 0) -> ControllerSpec:
             return (2.0 * obs["observation"][:, start : start + 5] - 1.0).astype(np.float32)
 
         return ControllerSpec("hold", hold, True)
-    path = Path(spec)
+    try:
+        return _actor(ActorPolicy.load(actor_dir(Path(spec))), spec)
+    except FileNotFoundError:
+        raise ValueError(
+            f"controller {spec!r}: use one of {list(NAMES)} or a folder with "
+            "actor.json and actor.pt (a run folder of npprl train)"
+        ) from None
+
+
+def actor_dir(path: Path) -> Path:
+    """The folder holding actor.json and actor.pt: ``path`` itself or ``path/actor``."""
     for candidate in (path, path / "actor"):
         if (candidate / "actor.json").exists() and (candidate / "actor.pt").exists():
-            return _actor(ActorPolicy.load(candidate), str(path))
-    raise ValueError(
-        f"controller {spec!r}: use one of {list(NAMES)} or a folder with "
-        "actor.json and actor.pt (a run folder of npprl train)"
-    )
+            return candidate
+    raise FileNotFoundError(f"{path}: no actor.json and actor.pt here or in {path / 'actor'}")
