@@ -44,7 +44,7 @@ def test_tiny_run_writes_the_whole_run_folder(tmp_path: Path) -> None:
     report = npprl_cli("report", str(out))
     assert report.returncode == 0, report.stderr
     page = (out / "report.html").read_text()
-    assert page.count("data:image/png;base64,") >= 3 and "src=\"http" not in page
+    assert page.count("data:image/png;base64,") >= 3 and 'src="http' not in page
     # refusing to overwrite a run by accident
     again = npprl_cli("train", "--out", str(out), *TINY)
     assert again.returncode == 2 and "not empty" in again.stderr

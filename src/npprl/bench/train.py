@@ -37,9 +37,14 @@ def measure(name: str, updates: int) -> dict[str, float]:
     model = build_model(
         preset.replace(buffer_size=max(preset.learning_starts * 4, 50_000)), env, 0, None
     )
+    # collection only: random actions into the buffer, before any update can happen
+    collect_steps = preset.learning_starts // 2
     start = time.perf_counter()
-    model.learn(preset.learning_starts)  # collection only (random actions, no updates)
-    collect = preset.learning_starts / (time.perf_counter() - start)
+    model.learn(collect_steps)
+    collect = collect_steps / (time.perf_counter() - start)
+    model.learn(
+        preset.learning_starts - collect_steps - preset.n_envs, reset_num_timesteps=False
+    )  # fill to just below learning_starts, untimed
     start = time.perf_counter()
     model.train(gradient_steps=updates, batch_size=preset.batch_size)
     update_rate = updates / (time.perf_counter() - start)

@@ -169,7 +169,13 @@ def comparison(results: Mapping[str, Mapping[str, Mapping[str, Any]]], path: Pat
         ax1.set(ylabel="success rate", ylim=(0, 1.05))
         ax2.set(ylabel="violation rate", ylim=(0, 1.05))
         ax2.set_xticks(x, suite_names)
-        ax1.legend(fontsize=8, ncol=len(controllers))
+        ax1.legend(
+            fontsize=8,
+            ncol=len(controllers),
+            loc="lower center",
+            bbox_to_anchor=(0.5, 1.0),
+            frameon=False,
+        )
         fig.savefig(path)
         plt.close(fig)
     return path
