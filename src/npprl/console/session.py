@@ -149,14 +149,8 @@ class ConsoleSession:
 
     # ------------------------------------------------------------------------ reading
     def _row(self) -> list[float]:
-        now = self.core.now()
-        return [
-            float(self.core.plant.time_s[0]),
-            *now.values[0].tolist(),
-            *now.devices[0].tolist(),
-            *self.core.targets[0].tolist(),
-            *now.terms[0].tolist(),
-        ]
+        row: list[float] = self.core.trace_rows()[0].tolist()
+        return row
 
     def _trend_point(self) -> dict[str, Any]:
         now = self.core.now()

@@ -253,11 +253,8 @@ class HeatupCore:
         rows: list[list[NDArray[np.float64]]] = [[] for _ in range(self.n)]
         for _ in range(AGENT_STEP_S):
             self.plant.step(setpoints, seconds=1)
-            values = self.values()
-            terms = mdp.reward_terms(mdp.normalize_goal(values), mdp.normalize_goal(self.targets))
-            block = np.column_stack(
-                [self.plant.time_s, values, self.plant.devices, self.targets, terms]
-            )
+            self._now = None
+            block = self.trace_rows()
             for i in range(self.n):
                 rows[i].append(block[i])
         self.trace = rows
@@ -275,6 +272,13 @@ class HeatupCore:
         if self._now is None:
             self._now = _Now.read(self)
         return self._now
+
+    def trace_rows(self) -> NDArray[np.float64]:
+        """The operating-record row of every env now: (n, len(TRACE_COLUMNS))."""
+        now = self.now()
+        return np.column_stack(
+            [self.plant.time_s, now.values, now.devices, self.targets, now.terms]
+        )
 
     def values(self) -> NDArray[np.float64]:
         """Raw (P [kg/cm²], V [%], T [°C]) per env, (n, 3)."""

@@ -10,7 +10,6 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from npprl.envs import mdp
 from npprl.envs.core import TRACE_COLUMNS
 
 
@@ -35,14 +34,7 @@ class OperatingRecord(gym.Wrapper[Any, Any, Any, Any]):
 
     def reset(self, **kwargs: Any) -> Any:
         result = super().reset(**kwargs)
-        core = self._core
-        values = core.values()[0]
-        terms = mdp.reward_terms(mdp.normalize_goal(values), mdp.normalize_goal(core.targets[0]))
-        self._rows = [
-            np.concatenate(
-                [[core.plant.time_s[0]], values, core.plant.devices[0], core.targets[0], terms]
-            )
-        ]
+        self._rows = [self._core.trace_rows()[0]]
         return result
 
     def step(self, action: Any) -> Any:

@@ -71,9 +71,7 @@ def run_episodes(
     rows: list[list[NDArray[np.float64]]] = [[] for _ in range(n)]
     if record:
         core.trace = []
-        start = np.column_stack(
-            [core.plant.time_s, core.values(), core.plant.devices, core.targets, core.now().terms]
-        )
+        start = core.trace_rows()
         rows = [[start[i]] for i in range(n)]
     active = np.ones(n, dtype=bool)
     returns = np.zeros(n)
