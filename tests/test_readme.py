@@ -12,4 +12,4 @@ def test_readme_python_examples_run() -> None:
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
     assert blocks
     for block in blocks:
-        exec(compile(block, str(README), "exec"), {})  # noqa: S102
+        exec(compile(block, str(README), "exec"), {})
