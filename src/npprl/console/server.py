@@ -165,8 +165,8 @@ def create_app(session: ConsoleSession, run: bool = True) -> FastAPI:
             "pt_upper": PT_UPPER.tolist(),
             "level": [LEVEL_MIN_PCT, LEVEL_MAX_PCT],
             "tolerance": dict(zip(mdp.TARGET_KEYS, mdp.TOLERANCE.tolist(), strict=True)),
-            "target_level_pct": [LEVEL_MIN_PCT + 2.0, LEVEL_MAX_PCT - 2.0],
-            "target_temperature_c": [40.0, 327.0],
+            "target_level_pct": list(mdp.TARGET_LEVEL_RANGE_PCT),
+            "target_temperature_c": list(mdp.TARGET_TEMPERATURE_RANGE_C),
             "devices": list(DEVICES),
             "snapshots": list(SNAPSHOTS),
             "scenarios": {n: s.description for n, s in scenarios.SCENARIOS.items()},
@@ -175,8 +175,11 @@ def create_app(session: ConsoleSession, run: bool = True) -> FastAPI:
 
     @app.get("/api/allowed-pressure")
     async def allowed_pressure(temperature_c: Finite) -> dict[str, float]:
-        if not 40.0 <= temperature_c <= 327.0:
-            raise HTTPException(422, f"temperature_c = {temperature_c}: allowed [40, 327] °C")
+        lo_t, hi_t = mdp.TARGET_TEMPERATURE_RANGE_C
+        if not lo_t <= temperature_c <= hi_t:
+            raise HTTPException(
+                422, f"temperature_c = {temperature_c}: allowed [{lo_t}, {hi_t}] °C"
+            )
         lo, hi = mdp.pressure_range_at(temperature_c)
         return {"low": lo, "high": hi}
 

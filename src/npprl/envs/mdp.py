@@ -81,6 +81,11 @@ OBJECTIVE_REWARD = 10.0
 VIOLATION_REWARD = -10.0
 REWARD_TERMS = ("survival", "pressure", "level", "temperature", "constraint")
 
+TARGET_LEVEL_RANGE_PCT = (LEVEL_MIN_PCT + TOLERANCE[1], LEVEL_MAX_PCT - TOLERANCE[1])
+"""Allowed level targets [%]: the band stays inside the level limits."""
+TARGET_TEMPERATURE_RANGE_C = (37.0 + TOLERANCE[2], TEMPERATURE_RANGE_C[1] - TOLERANCE[2])
+"""Allowed temperature targets [°C]: the band stays inside the PT curve's table."""
+
 PAPER_TARGET_RANGES = ((20.0, 35.0), (20.0, 60.0), (110.0, 180.0))
 """The paper's target sampling ranges: P [kg/cm²], V [%], T [°C]."""
 
@@ -162,10 +167,10 @@ def target_problem(pressure_kgcm2: float, level_pct: float, temperature_c: float
             return f"{key} = {value!r} is not a number"
         if not np.isfinite(value):
             return f"{key} = {value} is not finite"
-    lo_v, hi_v = LEVEL_MIN_PCT + TOLERANCE[1], LEVEL_MAX_PCT - TOLERANCE[1]
+    lo_v, hi_v = TARGET_LEVEL_RANGE_PCT
     if not lo_v <= level_pct <= hi_v:
         return f"level_pct = {level_pct}: allowed range is [{lo_v}, {hi_v}] %"
-    lo_t, hi_t = 37.0 + TOLERANCE[2], TEMPERATURE_RANGE_C[1] - TOLERANCE[2]
+    lo_t, hi_t = TARGET_TEMPERATURE_RANGE_C
     if not lo_t <= temperature_c <= hi_t:
         return f"temperature_c = {temperature_c}: allowed range is [{lo_t}, {hi_t}] °C"
     lo_p, hi_p = pressure_range_at(temperature_c)

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.envs import mdp, scenarios
-from npprl.plant import PlantParams, pt_bounds
+from npprl.plant import PlantParams
 
 ROBUSTNESS = "robustness"
 SUITES = (*scenarios.SCENARIOS, ROBUSTNESS)
@@ -76,19 +76,13 @@ class NoisySensors:
         true = mdp.denormalize_goal(obs["achieved_goal"])
         measured = true + self.rng.normal(0.0, 1.0, true.shape) * self.sigma
         if self.previous is None or self.previous.shape != measured.shape:
-            change = np.zeros_like(measured)
-        else:
-            change = measured - self.previous
+            self.previous = measured
+        features = np.array(obs["observation"], dtype=np.float32)
+        rate = features[:, 3].astype(np.float64) * mdp.HEATUP_RATE_SCALE
+        features[:, : len(mdp.FEATURES)] = mdp.features(measured, self.previous, rate)
         self.previous = measured
-        features = np.array(obs["observation"], dtype=np.float64)
-        lower, upper = pt_bounds(measured[:, 2])
-        features[:, 0:3] = change / mdp.CHANGE_SCALE
-        features[:, 4] = np.clip((measured[:, 0] - lower) / mdp.MARGIN_SCALE, -10, 10)
-        features[:, 5] = np.clip((upper - measured[:, 0]) / mdp.MARGIN_SCALE, -10, 10)
-        features[:, 6] = (measured[:, 1] - 17.0) / mdp.MARGIN_SCALE
-        features[:, 7] = (99.0 - measured[:, 1]) / mdp.MARGIN_SCALE
         noisy = {
-            "observation": features.astype(np.float32),
+            "observation": features,
             "achieved_goal": mdp.normalize_goal(measured),
             "desired_goal": obs["desired_goal"],
         }

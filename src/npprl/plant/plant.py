@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from npprl.plant import kernel as k
+from npprl.plant import params as pp
 from npprl.plant import water
 from npprl.plant.limits import violation
 from npprl.plant.params import KGCM2_TO_PA, PlantParams, params_matrix
@@ -222,28 +223,32 @@ class Plant:
         tsat = water.saturation_temperature_c(p)
         h_r = water.liquid_enthalpy(t_r, p)
         h_f = water.liquid_enthalpy(tsat, p)
-        h_ch = water.liquid_enthalpy(par[:, 15], p)
+        h_ch = water.liquid_enthalpy(par[:, pp.K_TCH], p)
         x_ch = np.full(m, float(charging))
-        w_ch = x_ch * par[:, 7]
-        w_ld_full = par[:, 8] * np.sqrt(np.maximum(p - par[:, 10], 0.0) / (par[:, 9] - par[:, 10]))
+        w_ch = x_ch * par[:, pp.K_WCH]
+        w_ld_full = par[:, pp.K_WLD] * np.sqrt(
+            np.maximum(p - par[:, pp.K_PVCT], 0.0) / (par[:, pp.K_PREF] - par[:, pp.K_PVCT])
+        )
         x_ld = w_ch / w_ld_full
-        q_pzr = par[:, 18] * (tsat - par[:, 17])
+        q_pzr = par[:, pp.K_UAPZR] * (tsat - par[:, pp.K_TAMB])
         x_ht = np.full(m, float(heater))
-        w_sp = (x_ht * par[:, 5] + par[:, 6] - q_pzr) / (h_f - h_r)
-        x_sp = (w_sp - par[:, 12]) / par[:, 11]
+        w_sp = (x_ht * par[:, pp.K_QPROP] + par[:, pp.K_QBACKUP] - q_pzr) / (h_f - h_r)
+        x_sp = (w_sp - par[:, pp.K_WBYP]) / par[:, pp.K_WSP]
         clipped_sp = np.clip(x_sp, 0.0, 1.0)
         # Re-solve the heater where the spray alone cannot balance it.
         redo = clipped_sp != x_sp
-        w_sp = np.where(redo, clipped_sp * par[:, 11] + par[:, 12], w_sp)
-        x_ht = np.where(redo, (w_sp * (h_f - h_r) + q_pzr - par[:, 6]) / par[:, 5], x_ht)
+        w_sp = np.where(redo, clipped_sp * par[:, pp.K_WSP] + par[:, pp.K_WBYP], w_sp)
+        x_ht = np.where(
+            redo, (w_sp * (h_f - h_r) + q_pzr - par[:, pp.K_QBACKUP]) / par[:, pp.K_QPROP], x_ht
+        )
         q_rhr = (
             w_ch * (h_ch - h_r)
             + w_sp * (h_f - h_r)
-            + par[:, 3]
-            + par[:, 4]
-            - par[:, 16] * (t_r - par[:, 17])
+            + par[:, pp.K_QRCP]
+            + par[:, pp.K_QDECAY]
+            - par[:, pp.K_UALOSS] * (t_r - par[:, pp.K_TAMB])
         )
-        x_hx = q_rhr / (par[:, 13] * (t_r - par[:, 14]))
+        x_hx = q_rhr / (par[:, pp.K_UARHR] * (t_r - par[:, pp.K_TCCW]))
         raw = np.stack([x_ch, x_ld, x_ht, x_hx, clipped_sp], axis=1)
         dev = np.clip(raw, 0.0, 1.0)
         feasible = np.all(np.abs(raw - dev) < 1e-12, axis=1)
@@ -310,7 +315,7 @@ class Plant:
     def level_pct(self) -> NDArray[np.float64]:
         """PZR level [% of PZR volume], (n,)."""
         v_g = self._rows[:, k.S_MG] * water.vapor_volume(self._rows[:, k.S_P])
-        return 100.0 * (1.0 - v_g / self._par[:, 0])
+        return 100.0 * (1.0 - v_g / self._par[:, pp.K_VPZR])
 
     @property
     def temperature_c(self) -> NDArray[np.float64]:
@@ -377,11 +382,11 @@ class Plant:
         """Mass [kg] and internal energy [J] held, and what crossed the boundary since reset."""
         r = self._rows
         v_r = water.liquid_volume(r[:, k.S_TR])
-        m_r = self._par[:, 1] / v_r
+        m_r = self._par[:, pp.K_VRCS] / v_r
         mass = m_r + r[:, k.S_MS] + r[:, k.S_MU] + r[:, k.S_MG]
         energy = (
             m_r * water.liquid_internal_energy(r[:, k.S_TR])
-            + self._par[:, 2] * r[:, k.S_TR]
+            + self._par[:, pp.K_CMETAL] * r[:, k.S_TR]
             + r[:, k.S_MS] * water.liquid_internal_energy(r[:, k.S_TS])
             + r[:, k.S_MU] * water.liquid_internal_energy(r[:, k.S_TU])
             + r[:, k.S_MG] * water.vapor_internal_energy(r[:, k.S_P])
