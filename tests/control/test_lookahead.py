@@ -64,7 +64,7 @@ def direct(one: Plant, plan: np.ndarray, blocks: tuple[int, ...], sample_s: int 
             out["p"].append(one.pressure_kgcm2[0])
             out["v"].append(one.level_pct[0])
             out["t"].append(one.temperature_c[0])
-            out["rate"].append(one.heatup_rate_c_per_h[0])
+            out["rate"].append(one.temperature_rise_last_hour_c[0])
             out["dev"].append(one.devices[0])
             out["code"].append(int(one.violation[0]))
     return {k: np.array(v) for k, v in out.items()}
@@ -97,7 +97,7 @@ def test_prediction_equals_direct_simulation(substeps: int) -> None:
             np.testing.assert_array_equal(pred.pressure_kgcm2[i, c], ref["p"])
             np.testing.assert_array_equal(pred.level_pct[i, c], ref["v"])
             np.testing.assert_array_equal(pred.temperature_c[i, c], ref["t"])
-            np.testing.assert_array_equal(pred.heatup_rate_c_per_h[i, c], ref["rate"])
+            np.testing.assert_array_equal(pred.rise_last_hour_c[i, c], ref["rate"])
             np.testing.assert_array_equal(pred.devices[i, c], ref["dev"])
 
 
@@ -191,7 +191,7 @@ def test_heatup_rate_limit_over_the_rolling_hour() -> None:
     sp = np.array([[[0.5, 0.5, 0.5, 0.0, 0.3]] * 3, [[0.5, 0.5, 0.5, 1.0, 0.3]] * 3])
     pred = predict(plant, sp, (1200, 1200, 1200), limits=Limits(heatup_rate_limit_c_per_h=30.0))
     rate = direct(twin(plant, 0), sp[0], (1200, 1200, 1200))["rate"]
-    np.testing.assert_array_equal(pred.heatup_rate_c_per_h[0, 0], rate)
+    np.testing.assert_array_equal(pred.rise_last_hour_c[0, 0], rate)
     assert rate.max() > 30.0
     expected = 60.0 * (np.flatnonzero(rate > 30.0)[0] + 1)
     assert pred.time_to_s[0, 0, HEATUP_RATE] == expected
@@ -199,6 +199,19 @@ def test_heatup_rate_limit_over_the_rolling_hour() -> None:
     assert not pred.violates[0, 1]  # RHR Hx open: cooling, no limit crossed
     no_limit = predict(plant, sp, (1200, 1200, 1200))
     assert np.isinf(no_limit.time_to_s[..., HEATUP_RATE]).all()
+
+
+def test_an_early_fast_heatup_the_environment_allows_is_not_a_violation() -> None:
+    """Ten minutes into a heat-up at over 30 °C/h, the rise of the hour is a few °C: the
+    environment allows it (the rate extrapolated from ten minutes would not)."""
+    plant = Plant(1)
+    plant.reset(level_pct=50.0, pressure_kgcm2=26.0, temperature_c=80.0)
+    sp = np.array([[[0.5, 0.5, 0.5, 0.0, 0.3]]])
+    pred = predict(plant, sp, (600,), limits=Limits(heatup_rate_limit_c_per_h=30.0))
+    one = twin(plant, 0)
+    one.step(sp[0, 0], seconds=600)
+    assert one.heatup_rate_c_per_h[0] > 30.0 > one.temperature_rise_last_hour_c[0]
+    assert not pred.violates[0, 0]
     assert LIMITS[HEATUP_RATE] == "heatup_rate"
 
 

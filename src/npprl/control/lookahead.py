@@ -53,7 +53,9 @@ class Limits:
 
     A limit counts as crossed at a sample where its margin is below the margin given here
     (0 by default: exactly the environment's violations). ``heatup_rate_limit_c_per_h``
-    None: no heat-up-rate limit (the current plant has none; the tech-spec one is 55 °C/h).
+    None: no heat-up-rate limit (the environment default; the tech-spec suite sets 28 °C/h).
+    The limit is on the rise of the RCS temperature over the last hour, as the environment
+    checks it.
     """
 
     level_min_pct: float = LEVEL_MIN_PCT
@@ -99,19 +101,19 @@ def margins(
     pressure_kgcm2: ArrayLike,
     level_pct: ArrayLike,
     temperature_c: ArrayLike,
-    heatup_rate_c_per_h: ArrayLike,
+    rise_last_hour_c: ArrayLike,
     valid: ArrayLike,
     limits: Limits | None = None,
 ) -> NDArray[np.float64]:
     """Distance to each limit (LIMITS order, last axis), positive inside: level above the
     minimum and below the maximum [%], pressure above the lower and below the upper PT bound
-    at the temperature [kg/cm²], heat-up rate below its limit [°C/h] (inf without one), and
-    model validity (1 while valid, −1 once not)."""
+    at the temperature [kg/cm²], the rise of the last hour below the heat-up-rate limit [°C
+    in an hour] (inf without one), and model validity (1 while valid, −1 once not)."""
     limits = limits or Limits()
     p = np.asarray(pressure_kgcm2, dtype=np.float64)
     v = np.asarray(level_pct, dtype=np.float64)
     lower, upper = pt_bounds(temperature_c)
-    rate = np.asarray(heatup_rate_c_per_h, dtype=np.float64)
+    rate = np.asarray(rise_last_hour_c, dtype=np.float64)
     limit = np.inf if limits.heatup_rate_limit_c_per_h is None else limits.heatup_rate_limit_c_per_h
     return np.stack(
         [
@@ -141,9 +143,10 @@ class Prediction:
     """(M, K, S) PZR level [%]."""
     temperature_c: NDArray[np.float64]
     """(M, K, S) RCS average temperature [°C]."""
-    heatup_rate_c_per_h: NDArray[np.float64]
-    """(M, K, S) RCS heat-up rate over the last hour [°C/h], the plant's own rolling hour
-    (the live plant's history before now included)."""
+    rise_last_hour_c: NDArray[np.float64]
+    """(M, K, S) RCS temperature less its value one hour before [°C]: the environment's
+    heat-up-rate measure (``Plant.temperature_rise_last_hour_c``), the live plant's history
+    before now included."""
     devices: NDArray[np.float64]
     """(M, K, S, 5) actual device positions."""
     setpoints: NDArray[np.float64]
@@ -351,7 +354,7 @@ class Lookahead:
             p[:, s] = clone.pressure_kgcm2
             v[:, s] = clone.level_pct
             t[:, s] = clone.temperature_c
-            rate[:, s] = clone.heatup_rate_c_per_h
+            rate[:, s] = clone.temperature_rise_last_hour_c
             dev[:, s] = clone.devices
             valid[:, s] = clone.valid
         shape = (m, k, samples)
@@ -360,7 +363,7 @@ class Lookahead:
             pressure_kgcm2=p.reshape(shape),
             level_pct=v.reshape(shape),
             temperature_c=t.reshape(shape),
-            heatup_rate_c_per_h=rate.reshape(shape),
+            rise_last_hour_c=rate.reshape(shape),
             devices=dev.reshape((*shape, len(DEVICES))),
             setpoints=applied.reshape((*shape, len(DEVICES))),
             valid=valid.reshape(shape),

@@ -26,11 +26,8 @@ numbers behind the default of 60 + 1,440 s and the terminal extrapolation of 900
 
 The heat-up-rate check follows the environment's definition (``Plant.
 temperature_rise_last_hour_c``: the RCS temperature rise over the last hour, the temperature
-at reset standing for the time before), computed here from the live plant's hour of history
-and the predicted temperatures. ``Lookahead`` checks ``Plant.heatup_rate_c_per_h``, a rate
-extrapolated from the time since reset when that is shorter than an hour, which flags early
-fast heat-ups the environment allows; the shield therefore does not use the engine's rate
-limit.
+at reset standing for the time before), which the lookahead engine predicts from each clone's
+copy of the live plant's hour of history.
 
 What the shield sees: the live plant's true state (it clones it), not the noisy sensors the
 controller may see. Its models are the nominal plant and ``models``; it does not read the
@@ -50,7 +47,6 @@ from npprl.baselines.pi import PIController, PIGains
 from npprl.control.lookahead import Limits, Lookahead, Prediction, with_models
 from npprl.envs import mdp
 from npprl.plant import DEVICES, Plant, PlantParams, pt_bounds
-from npprl.plant.kernel import HISTORY_LEN
 
 SHIELD_LIMITS: tuple[str, ...] = (
     "level_low",
@@ -317,6 +313,7 @@ class Shield:
         self.recovery = Recovery(self.config)
         self._first = Lookahead()
         self._second = Lookahead()
+        self._limits = Limits(heatup_rate_limit_c_per_h=self.config.heatup_rate_limit_c_per_h)
         self.keep = keep
         self.interventions: list[Intervention] = []
         self.decisions = 0
@@ -341,7 +338,7 @@ class Shield:
             self.block_s,
             indices=indices,
             params=params,
-            limits=Limits(),
+            limits=self._limits,
             sample_s=self.config.sample_s,
             recovery=self.recovery,
             recovery_s=self.config.recovery_s,
@@ -362,7 +359,8 @@ class Shield:
         e = len(self.models)
         m = idx.size
         margin = pred.margin.copy()  # (M, C*E, S, L)
-        margin[..., 4] = self._rise_margin(plant, idx, pred)
+        if cfg.heatup_rate_limit_c_per_h is None:  # a large finite margin keeps slopes finite
+            margin[..., 4] = 1e9
         required = cfg.required
         crossed = margin < required
         any_crossed = crossed.any(axis=2)
@@ -387,28 +385,6 @@ class Shield:
         norm = np.where(np.isfinite(margin), margin / scale, np.inf)
         worst = norm.min(axis=(2, 3)).reshape(m, c, e).min(axis=2)
         return Check(~np.isfinite(t_first), limit, t_first, tt, worst)
-
-    def _rise_margin(
-        self, plant: Plant, idx: NDArray[np.intp], pred: Prediction
-    ) -> NDArray[np.float64]:
-        """(M, K, S) limit − rise over the last hour at each sample (1e9 without a limit):
-        the environment's ``temperature_rise_last_hour_c``, with the hour before now read
-        from the live plant's history."""
-        limit = self.config.heatup_rate_limit_c_per_h
-        shape = pred.temperature_c.shape
-        if limit is None:
-            return np.full(shape, 1e9)
-        state = plant.get_state()
-        count = state.history_count[idx]  # (M,)
-        hist = state.history[idx]  # (M, 61)
-        now_min = np.floor(plant.time_s[idx] / 60.0).astype(np.int64)  # (M,)
-        steps = np.rint(pred.time_s / 60.0).astype(np.int64)  # (S,)
-        old = np.maximum(now_min[:, None] + steps[None, :] - (HISTORY_LEN - 1), 0)  # (M, S)
-        old = np.minimum(old, (count - 1)[:, None])
-        t_old = np.take_along_axis(hist, old % HISTORY_LEN, axis=1)  # (M, S)
-        rise = pred.temperature_c - t_old[:, None, :]
-        out: NDArray[np.float64] = limit - rise
-        return out
 
     # ----------------------------------------------------------------------- decision
     def decide(
@@ -520,12 +496,10 @@ class Shield:
             (horizon,),
             indices=[index],
             params=PlantParams(),
-            limits=Limits(),
+            limits=self._limits,
             sample_s=self.config.sample_s,
         )
-        margin = pred.margin.copy()
-        margin[..., 4] = self._rise_margin(plant, np.array([index], dtype=np.intp), pred)
-        crossed = margin[0, 0] < 0.0  # (S, L)
+        crossed = pred.margin[0, 0] < 0.0  # (S, L)
         out: dict[str, float | None] = {}
         for quantity, names in QUANTITY_LIMITS.items():
             cols = [SHIELD_LIMITS.index(n) for n in names]
