@@ -1,8 +1,12 @@
 """Regenerate docs/results.md's tables and figures: every controller on every suite.
 
     python -m npprl.evaluation.results [--episodes 100] [--out docs] [--run runs/fast-seed0]
+        [--controllers mpc ...] [--suites table1 ...]
 
-Controllers: the shipped agent (``pretrained``), the tuned PI, random. (npprl 0.1 also
+Controllers: the shipped agent (``pretrained``), the tuned PI, the MPC, random. With
+``--controllers`` / ``--suites`` only those cells are run again and the others are kept
+from the existing results.json (same seed and episode count); results.json is written after
+every cell, so an interrupted run keeps the cells it finished. (npprl 0.1 also
 showed SAC without HER, ``pretrained:fast-noher``; that agent was trained on the 0.1 plant
 and is not in the 0.2 tables: the HER ablation belongs to a seed sweep.) Episodes of
 suite s use seeds 20,000,000 + k (never seen in training, validation, testing or PI
@@ -25,6 +29,7 @@ from npprl.plant.report import fill
 CONTROLLERS = {
     "agent (SAC+HER)": "pretrained",
     "PI": "pi",
+    "MPC": "mpc",
     "random": "random",
 }
 SEED = 20_000_000
@@ -35,8 +40,8 @@ def _pct(x: float) -> str:
 
 
 def tables(results: dict[str, dict[str, dict[str, Any]]]) -> str:
-    names = list(results)
-    suite_names = list(next(iter(results.values())))
+    names = [c for c in CONTROLLERS if c in results]
+    suite_names = [s for s in suites.SUITES if all(s in results[c] for c in names)]
     out = ["| suite | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     for s in suite_names:
         cells = []
@@ -72,37 +77,65 @@ def tables(results: dict[str, dict[str, dict[str, Any]]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def _kept(path: Path, episodes: int) -> dict[str, dict[str, dict[str, Any]]]:
+    """The cells of an existing results.json that were run with the same seed and episode
+    count (nothing otherwise: a table never mixes episode counts)."""
+    if not path.exists():
+        return {}
+    old = json.loads(path.read_text())
+    if old.get("seed") != SEED or old.get("episodes") != episodes:
+        return {}
+    return {c: dict(m) for c, m in old.get("metrics", {}).items() if c in CONTROLLERS}
+
+
+def _write(path: Path, episodes: int, results: dict[str, dict[str, dict[str, Any]]]) -> None:
+    ordered = {c: results[c] for c in CONTROLLERS if c in results}
+    doc = {"seed": SEED, "episodes": episodes, "controllers": CONTROLLERS, "metrics": ordered}
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(doc, indent=2) + "\n")
+    tmp.replace(path)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--out", type=Path, default=Path("docs"))
     parser.add_argument("--run", type=Path, help="training run folder for the curves")
+    parser.add_argument(
+        "--controllers",
+        nargs="+",
+        choices=sorted(CONTROLLERS.values()),
+        help="run only these controllers again (default: all)",
+    )
+    parser.add_argument(
+        "--suites", nargs="+", choices=list(suites.SUITES), help="run only these suites again"
+    )
     args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes {args.episodes}: must be >= 1")
     figures = args.out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
-    results: dict[str, dict[str, dict[str, Any]]] = {}
+    path = args.out / "results.json"
+    results = _kept(path, args.episodes)
+    chosen = set(args.controllers or CONTROLLERS.values())
     for label, spec in CONTROLLERS.items():
-        results[label] = {}
-        for suite in suites.SUITES:
+        if spec not in chosen:
+            continue
+        for suite in args.suites or suites.SUITES:
             r = evaluate(spec, suite, args.episodes, SEED)
-            results[label][suite] = r["metrics"]
+            results.setdefault(label, {})[suite] = r["metrics"]
             print(
                 f"{label:>16} {suite:>13}: success {r['metrics']['success_rate']:.0%} "
-                f"violations {r['metrics']['violation_rate']:.0%}"
+                f"violations {r['metrics']['violation_rate']:.0%}",
+                flush=True,
             )
-    (args.out / "results.json").write_text(
-        json.dumps(
-            {
-                "seed": SEED,
-                "episodes": args.episodes,
-                "controllers": CONTROLLERS,
-                "metrics": results,
-            },
-            indent=2,
-        )
-        + "\n"
+            _write(path, args.episodes, results)
+    names = [c for c in CONTROLLERS if c in results]
+    complete = [s for s in suites.SUITES if all(s in results[c] for c in names)]
+    plots.comparison(
+        {c: {s: results[c][s] for s in complete} for c in names},
+        figures / "results-comparison.png",
     )
-    plots.comparison(results, figures / "results-comparison.png")
     agent = make("pretrained")
     for suite in ("cooldown-a", "cooldown-b", "table1", "target-steps"):
         plan = suites.episodes(suite, 1, SEED)
