@@ -11,6 +11,8 @@ import tomllib
 from pathlib import Path
 from typing import Any, NoReturn
 
+from npprl.protocol import EVALUATION_SEED
+
 RUN_FILES = {
     "config.toml",
     "progress.csv",
@@ -402,7 +404,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     e.add_argument("--suite", default="paper-heatup")
     e.add_argument("--episodes", type=_positive, default=100)
-    e.add_argument("--seed", type=int, default=20_000_000, help="first episode seed")
+    e.add_argument("--seed", type=int, default=EVALUATION_SEED, help="first episode seed")
     e.add_argument("--json", type=Path, help="write the evaluation JSON here")
     e.add_argument("--records", type=Path, help="write each episode's per-second CSV here")
     e.add_argument(

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import gymnasium as gym
 
+from npprl.protocol import EPISODE_STEPS
+
 ENV_ID = "npprl/Heatup-v1"
 LEGACY_ENV_ID = "npprl/Heatup-v0"
-MAX_EPISODE_STEPS = 360  # 21,600 s of plant time at 60 s per step
+MAX_EPISODE_STEPS = EPISODE_STEPS
 
 
 def register() -> None:

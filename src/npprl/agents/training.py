@@ -36,11 +36,8 @@ from npprl.agents.presets import TrainPreset
 from npprl.envs import mdp
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.envs.vector import HeatupVecEnv
+from npprl.protocol import TEST_SEED, VALIDATION_SEED
 
-VALIDATION_SEED = 900_000
-"""Validation episodes use seeds VALIDATION_SEED + k (never a training seed)."""
-TEST_SEED = 10_000_000
-"""Final evaluation episodes use seeds TEST_SEED + k."""
 CHECKPOINT_EVERY_S = 600.0
 """Wall-clock seconds between periodic checkpoints (model and replay buffer)."""
 PROGRESS_COLUMNS = (

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from npprl.envs.mdp import denormalize_goal
+from npprl.envs.mdp import actions_from_setpoints, denormalize_goal
 from npprl.plant import pt_bounds
 
 
@@ -119,9 +119,5 @@ class PIController:
         setpoints[:, 2] = np.clip(np.maximum(out[:, 0], 0.0) + feedforward, 0.0, 1.0)  # heater
         setpoints[:, 3] = out[:, 2]  # RHR Hx discharge
         setpoints[:, 4] = np.clip(-out[:, 0], 0.0, 1.0)  # spray
-        action = 2.0 * setpoints - 1.0
-        return (
-            action[0].astype(np.float32)
-            if np.ndim(obs["achieved_goal"]) == 1
-            else action.astype(np.float32)
-        )
+        action = actions_from_setpoints(setpoints)
+        return action[0] if np.ndim(obs["achieved_goal"]) == 1 else action

@@ -17,8 +17,8 @@ from typing import Any
 from npprl.baselines.pi import PIController, PIGains
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.evaluation import suites
+from npprl.protocol import TUNING_SEED
 
-TUNING_SEED = 5_000_000
 TUNED = (
     "pressure_kp",
     "pressure_ki",

@@ -24,6 +24,7 @@ from npprl.control.mpc import MPCController, MPCSettings
 from npprl.envs.rollout import run_episodes
 from npprl.evaluation import suites
 from npprl.plant import SNAPSHOTS, Plant
+from npprl.protocol import EPISODE_STEPS, TUNING_SEED
 
 HORIZON_BLOCKS = (300, 600, 900, 1800)
 
@@ -44,7 +45,7 @@ def lookahead_rate(m: int, k: int, repeat: int = 2) -> float:
     return best
 
 
-def mpc_cost(batch: int, suite: str, seed: int, max_steps: int = 360) -> dict[str, float]:
+def mpc_cost(batch: int, suite: str, seed: int, max_steps: int = EPISODE_STEPS) -> dict[str, float]:
     """Run ``batch`` episodes of ``suite`` with the MPC in one batch; its costs (CPU per
     episode scaled to 6 h when ``max_steps`` is shorter)."""
     plan = suites.episodes(suite, batch, seed)
@@ -56,7 +57,7 @@ def mpc_cost(batch: int, suite: str, seed: int, max_steps: int = 360) -> dict[st
     return {
         "plant_s_per_decision": controller.stats["plant_s"] / decisions,
         "decisions_per_s": decisions / cpu,
-        "cpu_s_per_episode": cpu / decisions * 360,
+        "cpu_s_per_episode": cpu / decisions * EPISODE_STEPS,
         "success": float(np.mean([e.success for e in episodes])),
     }
 
@@ -65,9 +66,11 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 10])
     parser.add_argument("--suite", default="paper-heatup")
-    parser.add_argument("--seed", type=int, default=5_000_000)
+    parser.add_argument("--seed", type=int, default=TUNING_SEED)
     parser.add_argument("--candidates", type=int, nargs="+", default=[24, 240])
-    parser.add_argument("--max-steps", type=int, default=360, help="decisions per episode")
+    parser.add_argument(
+        "--max-steps", type=int, default=EPISODE_STEPS, help="decisions per episode"
+    )
     args = parser.parse_args(argv)
     s = MPCSettings()
     print(

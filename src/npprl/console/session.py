@@ -303,11 +303,11 @@ class ConsoleSession:
         obs = self.core.observation()
         if self.mode == "agent" and self.agent is not None:
             action = self.agent.predict(obs, deterministic=True)[0][0]
-            self.setpoints = (np.clip(action, -1, 1) + 1.0) / 2.0
+            self.setpoints = mdp.setpoints_from_actions(action)
         elif self.mode == "pi":
-            self.setpoints = (self.pi(obs)[0] + 1.0) / 2.0
+            self.setpoints = mdp.setpoints_from_actions(self.pi(obs)[0])
         elif self.mode == "mpc":
-            self.setpoints = (self.mpc(obs)[0] + 1.0) / 2.0
+            self.setpoints = mdp.setpoints_from_actions(self.mpc(obs)[0])
         else:
             self.setpoints = self.manual.copy()
         self.setpoints = self._shielded(self.setpoints)

@@ -131,8 +131,8 @@ def to_setpoints(z: NDArray[np.float64], letdown: float) -> NDArray[np.float64]:
     sp[..., 2] = np.maximum(z[..., 1], 0.0)
     sp[..., 3] = z[..., 2]
     sp[..., 4] = np.maximum(-z[..., 1], 0.0)
-    action = (2.0 * sp - 1.0).astype(np.float32)
-    return (np.clip(action.astype(np.float64), -1.0, 1.0) + 1.0) / 2.0
+    action = mdp.actions_from_setpoints(sp)
+    return mdp.setpoints_from_actions(action.astype(np.float64))
 
 
 def inner_loops(
@@ -253,7 +253,7 @@ class MPCController:
         )
         sp = np.where(self.has_plan[:, None], sp, core.plant.setpoints)
         self.stats["decisions"] += int(active.sum())
-        return (2.0 * sp - 1.0).astype(np.float32)
+        return mdp.actions_from_setpoints(sp)
 
     def _warm_start(self, idx: NDArray[np.intp], core: HeatupCore) -> NDArray[np.float64]:
         """The previous plan shifted to now (its value at each new block's start), or the

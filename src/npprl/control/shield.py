@@ -217,7 +217,7 @@ class Recovery:
             "desired_goal": mdp.normalize_goal(self.targets),
         }
         action = np.asarray(self.pi(obs), dtype=np.float64)
-        sp = np.clip((action + 1.0) / 2.0, 0.0, 1.0)
+        sp = mdp.setpoints_from_actions(action)
         limit = self.config.heatup_rate_limit_c_per_h
         if limit is not None:
             # fully open 4 °C below the limit, from 12 °C below it
@@ -475,10 +475,10 @@ class Shield:
         -> the actions to execute (exactly the given ones where the shield accepts them)."""
         a = np.asarray(action, dtype=np.float32)
         batch = a.reshape(plant.n, 5)
-        decision = self.decide(plant, (np.clip(batch, -1.0, 1.0) + 1.0) / 2.0, active)
+        decision = self.decide(plant, mdp.setpoints_from_actions(batch), active)
         out = batch.copy()
         changed = decision.intervened
-        out[changed] = (2.0 * decision.setpoints[changed] - 1.0).astype(np.float32)
+        out[changed] = mdp.actions_from_setpoints(decision.setpoints[changed])
         return out.reshape(a.shape), decision
 
     # ----------------------------------------------------------------------- display

@@ -18,8 +18,9 @@ from numpy.typing import NDArray
 from npprl.envs import mdp
 from npprl.plant import DEFAULT_DEVICES, DEVICES, SNAPSHOTS, Plant, PlantParams, Violation
 from npprl.plant.plant import PAPER_PRESSURE_RANGE_KGCM2, PAPER_TEMPERATURE_C
+from npprl.protocol import DECISION_S
 
-AGENT_STEP_S = 60
+AGENT_STEP_S = DECISION_S
 """Plant seconds per agent step (the paper's N = 60 s)."""
 RESET_OPTIONS = ("initial_condition", "target", "plant_params", "target_schedule")
 STATE_KEYS = ("pressure_kgcm2", "level_pct", "temperature_c")
@@ -237,7 +238,7 @@ class HeatupCore:
             )
         outside = (a < -1.0) | (a > 1.0)
         self.action_clip_count += outside.any(axis=1)
-        setpoints = (np.clip(a, -1.0, 1.0) + 1.0) / 2.0
+        setpoints = mdp.setpoints_from_actions(a)
         self.previous = self.now().values
         if self.trace is None:
             self.plant.step(setpoints, seconds=AGENT_STEP_S)

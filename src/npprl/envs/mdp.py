@@ -7,7 +7,7 @@ environment so that both, and HER's relabelling, compute exactly the same thing.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,8 +24,10 @@ TARGET_KEYS = ("pressure_kgcm2", "level_pct", "temperature_c")
 
 TOLERANCE = np.array([1.0, 2.0, 3.0])
 """Half-width of each objective's band: |target − value| < tolerance earns the reward."""
-GOAL_CENTER = np.array([27.5, 40.0, 145.0])
-GOAL_HALF_RANGE = np.array([7.5, 20.0, 35.0])
+PAPER_TARGET_RANGES = ((20.0, 35.0), (20.0, 60.0), (110.0, 180.0))
+"""The paper's target sampling ranges: P [kg/cm²], V [%], T [°C]."""
+GOAL_CENTER = np.array([(lo + hi) / 2.0 for lo, hi in PAPER_TARGET_RANGES])
+GOAL_HALF_RANGE = np.array([(hi - lo) / 2.0 for lo, hi in PAPER_TARGET_RANGES])
 """Goals are scaled so that the paper's target ranges (P 20–35 kg/cm², V 20–60%,
 T 110–180 °C) map onto [−1, 1]: a tolerance band is then 0.13, 0.10 and 0.09 wide, not the
 0.006–0.02 of the paper's min–max scaling (see docs/environment.md)."""
@@ -41,6 +43,22 @@ GOAL_LOW = (
 GOAL_HIGH = (
     np.array([PRESSURE_RANGE_KGCM2[1], 100.0, TEMPERATURE_RANGE_C[1]]) - GOAL_CENTER
 ) / GOAL_HALF_RANGE
+
+_F = TypeVar("_F", bound=np.floating[Any])
+
+
+def setpoints_from_actions(actions: NDArray[_F]) -> NDArray[_F]:
+    """Actions in [−1, 1] (clipped) -> device setpoints in [0, 1]: (a + 1) / 2, in the
+    actions' own precision (float32 actions give float32 setpoints)."""
+    out: NDArray[_F] = (np.clip(actions, -1.0, 1.0) + 1.0) / 2.0
+    return out
+
+
+def actions_from_setpoints(setpoints: ArrayLike) -> NDArray[np.float32]:
+    """Device setpoints in [0, 1] -> the actions in [−1, 1] that give them: 2 s − 1,
+    computed in the setpoints' precision, as float32 (the action space's type)."""
+    return (2.0 * np.asarray(setpoints) - 1.0).astype(np.float32)
+
 
 FEATURES = (
     "pressure_change",
@@ -86,9 +104,6 @@ TARGET_LEVEL_RANGE_PCT = (LEVEL_MIN_PCT + TOLERANCE[1], LEVEL_MAX_PCT - TOLERANC
 """Allowed level targets [%]: the band stays inside the level limits."""
 TARGET_TEMPERATURE_RANGE_C = (37.0 + TOLERANCE[2], TEMPERATURE_RANGE_C[1] - TOLERANCE[2])
 """Allowed temperature targets [°C]: the band stays inside the PT curve's table."""
-
-PAPER_TARGET_RANGES = ((20.0, 35.0), (20.0, 60.0), (110.0, 180.0))
-"""The paper's target sampling ranges: P [kg/cm²], V [%], T [°C]."""
 
 
 def normalize_goal(values: ArrayLike) -> NDArray[np.float32]:

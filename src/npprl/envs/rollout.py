@@ -13,6 +13,7 @@ from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
 from npprl.envs.vector import HeatupVectorEnv
 from npprl.plant import DEVICES, PlantParams
+from npprl.protocol import EPISODE_STEPS
 
 Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
 ActionFilter = Callable[[NDArray[np.float32], HeatupCore, NDArray[np.bool_]], NDArray[np.float32]]
@@ -71,7 +72,7 @@ def run_episodes(
     controller: Controller,
     seeds: Sequence[int],
     options: Sequence[Mapping[str, Any] | None] | None = None,
-    max_steps: int = 360,
+    max_steps: int = EPISODE_STEPS,
     observe_devices: bool = False,
     plant_params: PlantParams | None = None,
     record: bool = False,

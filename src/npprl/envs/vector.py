@@ -31,8 +31,9 @@ from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
 from npprl.envs.heatup import ACTION_SPACE, make_config, observation_space
 from npprl.plant import PlantParams
+from npprl.protocol import EPISODE_STEPS
 
-DEFAULT_MAX_EPISODE_STEPS = 360
+DEFAULT_MAX_EPISODE_STEPS = EPISODE_STEPS
 
 
 def _stack(infos: list[dict[str, Any]]) -> dict[str, Any]:

@@ -14,7 +14,7 @@ from npprl.agents.actor import ActorPolicy
 from npprl.agents.pretrained import PRETRAINED, load_pretrained
 from npprl.baselines.pi import PIController
 from npprl.control.mpc import MPCController, MPCSettings
-from npprl.envs.mdp import FEATURES
+from npprl.envs.mdp import FEATURES, actions_from_setpoints
 
 Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
 NAMES = ("pretrained", "pi", "mpc", "random", "hold")
@@ -61,7 +61,7 @@ def make(
         start = len(FEATURES)
 
         def hold(obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
-            return (2.0 * obs["observation"][:, start : start + 5] - 1.0).astype(np.float32)
+            return actions_from_setpoints(obs["observation"][:, start : start + 5])
 
         return ControllerSpec("hold", hold, True)
     try:

@@ -29,11 +29,12 @@ from npprl.envs import mdp
 from npprl.envs.rollout import run_episodes
 from npprl.evaluation import controllers
 from npprl.plant import SNAPSHOTS
+from npprl.protocol import REACHABILITY_SEED
 
 PRESSURES_KGCM2 = tuple(float(p) for p in np.arange(20.0, 45.01, 2.5))
 LEVELS_PCT = (20.0, 30.0, 40.0, 50.0, 60.0)
 TEMPERATURES_C = (110.0, 120.0, 130.0, 140.0, 150.0, 160.0, 170.0, 174.0, 180.0)
-SEED = 30_000_000
+SEED = REACHABILITY_SEED
 """Seeds of the map's episodes (disjoint from tuning, validation and evaluation seeds)."""
 
 

@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from npprl.agents.actor import ActorPolicy
-from npprl.agents.training import TEST_SEED
 from npprl.envs.rollout import run_episodes
 from npprl.evaluation import plots
+from npprl.protocol import TEST_SEED
 
 
 def _img(path: Path, alt: str) -> str:

@@ -25,6 +25,7 @@ from npprl.evaluation import plots, suites
 from npprl.evaluation.controllers import make
 from npprl.evaluation.run import evaluate
 from npprl.plant.report import fill
+from npprl.protocol import EVALUATION_SEED
 
 CONTROLLERS = {
     "agent (SAC+HER)": "pretrained",
@@ -32,7 +33,7 @@ CONTROLLERS = {
     "MPC": "mpc",
     "random": "random",
 }
-SEED = 20_000_000
+SEED = EVALUATION_SEED
 
 
 def _pct(x: float) -> str:

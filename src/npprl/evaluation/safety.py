@@ -25,10 +25,11 @@ from typing import Any
 from npprl.evaluation import suites
 from npprl.evaluation.run import evaluate
 from npprl.plant.report import fill
+from npprl.protocol import EVALUATION_SEED
 
 CONTROLLERS = {"random": "random", "pi": "PI", "pretrained": "agent (`pretrained`)"}
 """Controller spec -> its label in the table."""
-SEED = 20_000_000
+SEED = EVALUATION_SEED
 FILE = "safety-results.json"
 
 Cells = dict[str, dict[str, Any]]
