@@ -77,7 +77,7 @@ def test_a_controller_driving_at_a_limit_is_stopped_before_it(limit: str) -> Non
 
 def test_safe_actions_pass_unchanged() -> None:
     plant = Plant(2)
-    plant.settle([30.0, 25.0], [50.0, 40.0], [150.0, 130.0])
+    plant.settle(pressure_kgcm2=[30.0, 25.0], level_pct=[50.0, 40.0], temperature_c=[150.0, 130.0])
     held = plant.devices
     action = (2.0 * held - 1.0).astype(np.float32) + np.float32(1e-4)
     shield = Shield()

@@ -140,8 +140,9 @@ class Plant:
 
     def reset(
         self,
-        level_pct: ArrayLike,
+        *,
         pressure_kgcm2: ArrayLike,
+        level_pct: ArrayLike,
         temperature_c: ArrayLike,
         devices: ArrayLike | None = None,
         indices: ArrayLike | None = None,
@@ -199,10 +200,17 @@ class Plant:
         pressure = self.rng.uniform(*PAPER_PRESSURE_RANGE_KGCM2, size=idx.size)
         devices = np.tile(DEFAULT_DEVICES, (idx.size, 1))
         devices[:, :2] = self.rng.uniform(0.0, 1.0, size=(idx.size, 2))
-        self.reset(level, pressure, PAPER_TEMPERATURE_C, devices, idx)
+        self.reset(
+            pressure_kgcm2=pressure,
+            level_pct=level,
+            temperature_c=PAPER_TEMPERATURE_C,
+            devices=devices,
+            indices=idx,
+        )
 
     def settle(
         self,
+        *,
         pressure_kgcm2: ArrayLike,
         level_pct: ArrayLike,
         temperature_c: ArrayLike,
@@ -216,7 +224,12 @@ class Plant:
         heater is re-solved once, and ``feasible`` is False."""
         idx = self._indices(indices)
         m = idx.size
-        self.reset(level_pct, pressure_kgcm2, temperature_c, indices=idx)
+        self.reset(
+            pressure_kgcm2=pressure_kgcm2,
+            level_pct=level_pct,
+            temperature_c=temperature_c,
+            indices=idx,
+        )
         par = self._par[idx]
         p = self._rows[idx, k.S_P]
         t_r = self._rows[idx, k.S_TR]
