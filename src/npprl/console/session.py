@@ -4,8 +4,6 @@ file on disk, not to RAM."""
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import shutil
 import tempfile
@@ -23,6 +21,7 @@ from npprl.control.mpc import MPCController
 from npprl.control.shield import Shield, shield_for
 from npprl.envs import mdp, scenarios
 from npprl.envs.core import AGENT_STEP_S, TRACE_COLUMNS, HeatupConfig, HeatupCore
+from npprl.envs.records import trace_csv
 from npprl.plant import DEVICES, SNAPSHOTS, Violation
 from npprl.plant.limits import violation
 
@@ -414,18 +413,14 @@ class ConsoleSession:
             fh, rows = self.record.reader()
         columns = len(TRACE_COLUMNS)
         with fh:
-            buf = io.StringIO()
-            csv.writer(buf).writerow(TRACE_COLUMNS)
-            yield buf.getvalue()
+            yield trace_csv(None)
             left = rows
             while left > 0:
                 n = min(rows_per_chunk, left)
                 data = np.frombuffer(fh.read(n * columns * 8), dtype=np.float64)
                 if data.size != n * columns:  # the file is gone or short: stop cleanly
                     return
-                buf = io.StringIO()
-                csv.writer(buf).writerows(data.reshape(n, columns).tolist())
-                yield buf.getvalue()
+                yield trace_csv(data.reshape(n, columns), header=False)
                 left -= n
 
     def record_csv(self) -> str:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import io
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +13,32 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.envs.core import TRACE_COLUMNS
+
+
+def trace_csv(
+    rows: NDArray[np.float64] | None,
+    columns: Sequence[str] = TRACE_COLUMNS,
+    header: bool = True,
+) -> str:
+    """Operating-record rows as CSV text: the one format of every record npprl writes (the
+    column names, then one line per plant second, each float as Python writes it, so a
+    reader gets back the exact values)."""
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    if header:
+        writer.writerow(columns)
+    if rows is not None:
+        writer.writerows(np.asarray(rows).tolist())
+    return buf.getvalue()
+
+
+def write_trace_csv(
+    path: Path, rows: NDArray[np.float64] | None, columns: Sequence[str] = TRACE_COLUMNS
+) -> Path:
+    """Write ``trace_csv(rows, columns)`` to ``path``."""
+    with path.open("w", newline="") as fh:
+        fh.write(trace_csv(rows, columns))
+    return path
 
 
 class OperatingRecord(gym.Wrapper[Any, Any, Any, Any]):
@@ -51,10 +79,7 @@ class OperatingRecord(gym.Wrapper[Any, Any, Any, Any]):
         """Write the record: ``.csv``, or ``.parquet`` (needs pyarrow)."""
         path = Path(path)
         if path.suffix == ".csv":
-            with path.open("w", newline="") as fh:
-                writer = csv.writer(fh)
-                writer.writerow(self.columns)
-                writer.writerows(self.record.tolist())
+            write_trace_csv(path, self.record, self.columns)
         elif path.suffix == ".parquet":
             try:
                 import pyarrow as pa

@@ -19,6 +19,7 @@ from npprl.envs import mdp
 from npprl.envs.core import TRACE_COLUMNS
 from npprl.plant import DEVICES, pt_bounds
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT, violation
+from npprl.plant.report import draw_pt_limits
 
 COLUMN = {name: j for j, name in enumerate(TRACE_COLUMNS)}
 STYLE: Any = {"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 150}
@@ -81,11 +82,7 @@ def pt_diagram(
     """Trajectories in the (T, P) plane against the PT limit curve."""
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(6.5, 4.8), constrained_layout=True)
-        temps = np.linspace(37.0, 260.0, 300)
-        lo, hi = pt_bounds(temps)
-        ax.fill_between(temps, lo, np.minimum(hi, 80.0), color="0.92", label="allowed")
-        ax.plot(temps, lo, "r", lw=1)
-        ax.plot(temps, np.minimum(hi, 80.0), "r", lw=1)
+        draw_pt_limits(ax, color="0.92", label="allowed")
         for k, rec in enumerate(records):
             label = labels[k] if labels else None
             ax.plot(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import time
 from pathlib import Path
@@ -13,7 +12,8 @@ from numpy.typing import NDArray
 
 import npprl
 from npprl.control.shield import Shield, shield_for
-from npprl.envs.core import TRACE_COLUMNS, HeatupCore
+from npprl.envs.core import HeatupCore
+from npprl.envs.records import write_trace_csv
 from npprl.envs.rollout import ActionFilter, Episode, run_episodes
 from npprl.evaluation import controllers, suites
 from npprl.evaluation.metrics import aggregate
@@ -97,12 +97,7 @@ def write_records(eps: list[Episode], directory: Path, stem: str) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     paths = []
     for e in eps:
-        path = directory / f"{stem}-seed{e.seed}.csv"
-        with path.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(TRACE_COLUMNS)
-            writer.writerows(e.record.tolist() if e.record is not None else [])
-        paths.append(path)
+        paths.append(write_trace_csv(directory / f"{stem}-seed{e.seed}.csv", e.record))
     return paths
 
 

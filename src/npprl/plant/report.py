@@ -16,6 +16,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -175,6 +176,17 @@ def parameter_table() -> str:
     return "\n".join(lines) + "\n"
 
 
+def draw_pt_limits(ax: Any, color: str = "0.9", label: str = "allowed (PT curve)") -> None:
+    """Shade the allowed band of the PT limit curve (37–260 °C, the upper bound cut at 80
+    kg/cm²) on a matplotlib Axes, bounded by red lines: the one PT figure of every plot."""
+    t = np.linspace(37.0, 260.0, 300)
+    lo, hi = pt_bounds(t)
+    top = np.minimum(hi, 80.0)
+    ax.fill_between(t, lo, top, color=color, label=label)
+    ax.plot(t, lo, "r", lw=1)
+    ax.plot(t, top, "r", lw=1)
+
+
 def fill(doc: str, section: str, body: str) -> str:
     """Replace the text between ``<!-- begin:SECTION -->`` and ``<!-- end:SECTION -->``."""
     pattern = re.compile(rf"(<!-- begin:{section} -->\n).*?(<!-- end:{section} -->)", re.S)
@@ -243,11 +255,7 @@ def figures(out: Path) -> list[Path]:
     fig = plt.figure(figsize=(12, 5), constrained_layout=True)
     grid = fig.add_gridspec(3, 2)
     ax_pt = fig.add_subplot(grid[:, 0])
-    t = np.linspace(37.0, 260.0, 300)
-    lo, hi = pt_bounds(t)
-    ax_pt.fill_between(t, lo, np.minimum(hi, 80.0), color="0.9", label="allowed (PT curve)")
-    ax_pt.plot(t, lo, "r", lw=1)
-    ax_pt.plot(t, np.minimum(hi, 80.0), "r", lw=1)
+    draw_pt_limits(ax_pt)
     ax_pt.plot(tr["T"], tr["P"], "b", label="4-h hand-driven heat-up")
     p_line = np.linspace(1, 80, 100)
     ax_pt.plot(
