@@ -87,3 +87,18 @@ def test_batch_holds_different_parameters() -> None:
 def test_wrong_number_of_params_is_refused() -> None:
     with pytest.raises(ValueError, match="need 3 PlantParams"):
         Plant(3, params=[PlantParams(), PlantParams()])
+
+
+def test_the_kernel_matrix_has_a_column_for_every_field_in_si_units() -> None:
+    from dataclasses import fields
+
+    from npprl.plant import params as pp
+
+    names = [f.name for f in fields(PlantParams)]
+    assert [n for n in names if n not in pp.PARAM_COLUMNS] == ["backup_heaters_on"]
+    base = PlantParams()
+    row = pp.params_matrix([base, base.replace(backup_heaters_on=False)])
+    assert row[0, pp.K_QBACKUP] == base.heater_backup_w and row[1, pp.K_QBACKUP] == 0.0
+    assert row[0, pp.K_PREF] == base.letdown_ref_pressure_kgcm2 * pp.KGCM2_TO_PA
+    assert row[0, pp.K_STAGED] == 1.0
+    assert row[0, pp.K_VPZR] == base.pzr_volume_m3

@@ -26,10 +26,28 @@ KGCM2_TO_PA = 98_066.5
 """1 kg/cm² in Pa (exact, by the definition of the kilogram-force)."""
 
 
-def _p(default: float, unit: str, note: str, *, minimum: float = 0.0, strict: bool = False) -> Any:
+def _p(
+    default: float,
+    unit: str,
+    note: str,
+    *,
+    minimum: float = 0.0,
+    strict: bool = False,
+    si: float = 1.0,
+    gate: str | None = None,
+) -> Any:
+    """A numeric field; ``si``: factor to the kernel's SI unit; ``gate``: a bool field
+    that, when false, makes the kernel see 0."""
     return field(
         default=default,
-        metadata={"unit": unit, "note": note, "minimum": minimum, "strict": strict},
+        metadata={
+            "unit": unit,
+            "note": note,
+            "minimum": minimum,
+            "strict": strict,
+            "si": si,
+            "gate": gate,
+        },
     )
 
 
@@ -47,10 +65,16 @@ class PlantParams:
     rcp_heat_w: float = _p(15e6, "W", "RCP heat into the coolant (three pumps in cold water)")
     decay_heat_w: float = _p(2e6, "W", "core decay heat (long outage)")
     heater_proportional_w: float = _p(414e3, "W", "proportional heater bank at full power")
-    heater_backup_w: float = _p(1380e3, "W", "three backup banks of 460 kW")
+    heater_backup_w: float = _p(
+        1380e3, "W", "three backup banks of 460 kW", gate="backup_heaters_on"
+    )
     backup_heaters_on: bool = field(
         default=True,
-        metadata={"unit": "-", "note": "backup banks available (breakers closed)"},
+        metadata={
+            "unit": "-",
+            "note": "backup banks available (breakers closed)",
+            "column": False,  # the kernel sees heater_backup_w = 0 instead
+        },
     )
     backup_heaters_staged: bool = field(
         default=True,
@@ -64,9 +88,15 @@ class PlantParams:
         12.0, "kg/s", "letdown flow at a fully open valve and the reference pressure"
     )
     letdown_ref_pressure_kgcm2: float = _p(
-        25.0, "kg/cm²", "pressure at which letdown_max_kg_s is reached", strict=True
+        25.0,
+        "kg/cm²",
+        "pressure at which letdown_max_kg_s is reached",
+        strict=True,
+        si=KGCM2_TO_PA,
     )
-    vct_pressure_kgcm2: float = _p(2.0, "kg/cm²", "volume control tank back-pressure")
+    vct_pressure_kgcm2: float = _p(
+        2.0, "kg/cm²", "volume control tank back-pressure", si=KGCM2_TO_PA
+    )
     spray_max_kg_s: float = _p(6.0, "kg/s", "spray flow at a fully open valve (effective)")
     spray_bypass_kg_s: float = _p(0.1, "kg/s", "continuous bypass spray")
     rhr_ua_w_per_k: float = _p(0.29e6, "W/K", "RHR Hx effective epsilon*W*c_p at full Hx flow")
@@ -174,64 +204,53 @@ class PlantParams:
 _BOOL_FIELDS = ("backup_heaters_on", "backup_heaters_staged")
 
 
-# Column layout of the per-plant parameter matrix used by the numerical kernel (SI units).
-(
-    K_VPZR,
-    K_VRCS,
-    K_CMETAL,
-    K_QRCP,
-    K_QDECAY,
-    K_QPROP,
-    K_QBACKUP,
-    K_WCH,
-    K_WLD,
-    K_PREF,
-    K_PVCT,
-    K_WSP,
-    K_WBYP,
-    K_UARHR,
-    K_TCCW,
-    K_TCH,
-    K_UALOSS,
-    K_TAMB,
-    K_UAPZR,
-    K_KINT,
-    K_TAUMIX,
-    K_VSTEP,
-    K_RATE,
-    K_STAGED,
-) = range(24)
-N_PARAM_COLUMNS = 24
+# The per-plant parameter matrix of the numerical kernel: one column per field of
+# PlantParams, in field order (SI units), except the bool fields that only gate another.
+PARAM_COLUMNS: tuple[str, ...] = tuple(
+    f.name for f in fields(PlantParams) if f.metadata.get("column", True)
+)
+N_PARAM_COLUMNS = len(PARAM_COLUMNS)
+_COLUMN = {name: j for j, name in enumerate(PARAM_COLUMNS)}
+K_VPZR = _COLUMN["pzr_volume_m3"]
+K_VRCS = _COLUMN["rcs_volume_m3"]
+K_CMETAL = _COLUMN["metal_heat_capacity_j_per_k"]
+K_QRCP = _COLUMN["rcp_heat_w"]
+K_QDECAY = _COLUMN["decay_heat_w"]
+K_QPROP = _COLUMN["heater_proportional_w"]
+K_QBACKUP = _COLUMN["heater_backup_w"]
+K_STAGED = _COLUMN["backup_heaters_staged"]
+K_WCH = _COLUMN["charging_max_kg_s"]
+K_WLD = _COLUMN["letdown_max_kg_s"]
+K_PREF = _COLUMN["letdown_ref_pressure_kgcm2"]
+K_PVCT = _COLUMN["vct_pressure_kgcm2"]
+K_WSP = _COLUMN["spray_max_kg_s"]
+K_WBYP = _COLUMN["spray_bypass_kg_s"]
+K_UARHR = _COLUMN["rhr_ua_w_per_k"]
+K_TCCW = _COLUMN["ccw_temperature_c"]
+K_TCH = _COLUMN["charging_temperature_c"]
+K_UALOSS = _COLUMN["rcs_loss_ua_w_per_k"]
+K_TAMB = _COLUMN["ambient_temperature_c"]
+K_UAPZR = _COLUMN["pzr_loss_ua_w_per_k"]
+K_KINT = _COLUMN["interface_condensation_w_per_k"]
+K_TAUMIX = _COLUMN["surge_mixing_time_s"]
+K_VSTEP = _COLUMN["valve_step"]
+K_RATE = _COLUMN["direct_device_rate_per_s"]
+
+
+def _column_value(p: PlantParams, name: str) -> float:
+    f = PlantParams.__dataclass_fields__[name]
+    value = getattr(p, name)
+    if isinstance(value, bool):
+        return 1.0 if value else 0.0
+    gate = f.metadata.get("gate")
+    if gate is not None and not getattr(p, gate):
+        return 0.0
+    return float(value) * float(f.metadata.get("si", 1.0))
 
 
 def params_matrix(params: list[PlantParams]) -> NDArray[np.float64]:
     """Pack a list of parameter sets into the kernel's (n, N_PARAM_COLUMNS) SI matrix."""
     out = np.empty((len(params), N_PARAM_COLUMNS))
     for i, p in enumerate(params):
-        out[i] = (
-            p.pzr_volume_m3,
-            p.rcs_volume_m3,
-            p.metal_heat_capacity_j_per_k,
-            p.rcp_heat_w,
-            p.decay_heat_w,
-            p.heater_proportional_w,
-            p.heater_backup_w if p.backup_heaters_on else 0.0,
-            p.charging_max_kg_s,
-            p.letdown_max_kg_s,
-            p.letdown_ref_pressure_kgcm2 * KGCM2_TO_PA,
-            p.vct_pressure_kgcm2 * KGCM2_TO_PA,
-            p.spray_max_kg_s,
-            p.spray_bypass_kg_s,
-            p.rhr_ua_w_per_k,
-            p.ccw_temperature_c,
-            p.charging_temperature_c,
-            p.rcs_loss_ua_w_per_k,
-            p.ambient_temperature_c,
-            p.pzr_loss_ua_w_per_k,
-            p.interface_condensation_w_per_k,
-            p.surge_mixing_time_s,
-            p.valve_step,
-            p.direct_device_rate_per_s,
-            1.0 if p.backup_heaters_staged else 0.0,
-        )
+        out[i] = [_column_value(p, name) for name in PARAM_COLUMNS]
     return out

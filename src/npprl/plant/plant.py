@@ -166,7 +166,7 @@ class Plant:
                 f"({tsat[i]:.1f} °C at {p_kg[i]} kg/cm²): the RCS must be subcooled liquid"
             )
         dev = self._device_array(DEFAULT_DEVICES if devices is None else devices, m)
-        vpzr = self._par[idx, 0]
+        vpzr = self._par[idx, pp.K_VPZR]
         rows = np.zeros((m, k.N_STATE))
         rows[:, k.S_TR] = t_r
         rows[:, k.S_TS] = t_r
