@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from npprl.baselines.pi import PIController, PIGains
 from npprl.control.lookahead import Limits, Lookahead, Prediction, with_models
 from npprl.envs import mdp
+from npprl.envs.rollout import Controller
 from npprl.plant import DEVICES, Plant, PlantParams, pt_bounds
 
 SHIELD_LIMITS: tuple[str, ...] = (
@@ -63,8 +64,6 @@ QUANTITY_LIMITS: dict[str, tuple[str, ...]] = {
     "temperature": ("heatup_rate",),
 }
 """Which limits belong to which displayed quantity (the console's P, V, T)."""
-
-Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
 
 
 def robustness_corners() -> tuple[dict[str, float], ...]:

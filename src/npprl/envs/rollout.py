@@ -15,7 +15,17 @@ from npprl.envs.vector import HeatupVectorEnv
 from npprl.plant import DEVICES, PlantParams
 from npprl.protocol import EPISODE_STEPS
 
-Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
+
+@runtime_checkable
+class Controller(Protocol):
+    """What every controller is (the agent, PI, MPC, random actions, a shielded one): a
+    batched goal observation (``observation``, ``achieved_goal``, ``desired_goal``, each
+    (n, ...) float32) -> (n, 5) actions in [−1, 1] (``mdp.setpoints_from_actions`` gives
+    the device setpoints). A plain function or lambda is one."""
+
+    def __call__(self, obs: dict[str, NDArray[np.float32]], /) -> NDArray[np.float32]: ...
+
+
 ActionFilter = Callable[[NDArray[np.float32], HeatupCore, NDArray[np.bool_]], NDArray[np.float32]]
 """(actions, the batch's core, which episodes are still running) -> the actions to execute,
 e.g. a safety shield (``npprl.control.shield``)."""

@@ -3,7 +3,6 @@ hold."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,8 +14,8 @@ from npprl.agents.pretrained import PRETRAINED, load_pretrained
 from npprl.baselines.pi import PIController
 from npprl.control.mpc import MPCController, MPCSettings
 from npprl.envs.mdp import FEATURES, actions_from_setpoints
+from npprl.envs.rollout import Controller
 
-Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
 NAMES = ("pretrained", "pi", "mpc", "random", "hold")
 
 

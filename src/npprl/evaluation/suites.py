@@ -8,7 +8,6 @@ authors' code), whose breach ends the episode in the violation ``heatup_rate``."
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.envs import mdp, scenarios
+from npprl.envs.rollout import Controller
 from npprl.plant import PlantParams
 from npprl.plant.limits import TECH_SPEC_HEATUP_RATE_C_PER_H
 
@@ -24,8 +24,6 @@ TECH_SPEC = "tech-spec"
 SUITES = (*scenarios.SCENARIOS, ROBUSTNESS, TECH_SPEC)
 SENSOR_SIGMA = np.array([0.2, 0.5, 0.5])
 """Sensor noise of the robustness suite, 1 sigma: P [kg/cm²], V [%], T [°C]."""
-
-Controller = Callable[[dict[str, NDArray[np.float32]]], NDArray[np.float32]]
 
 
 @dataclass(frozen=True)
