@@ -11,7 +11,7 @@ import math
 import time
 from collections.abc import AsyncIterator, Callable, Iterator
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request, WebSocket
 from fastapi.exceptions import RequestValidationError
@@ -20,10 +20,11 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
 from npprl.console.guard import AuditLog, Guard, Lease, client_id, new_token
-from npprl.console.session import SPEEDS, ConflictError, ConsoleSession
+from npprl.console.session import SPEEDS, ConflictError, ConsoleSession, Mode, Speed
 from npprl.envs import mdp, scenarios
 from npprl.plant import DEVICES, SNAPSHOTS
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT, PT_LOWER, PT_UPPER
+from npprl.plant.plant import SnapshotName
 
 STATIC = Path(__file__).parent / "static"
 TICK_S = 0.2
@@ -49,7 +50,7 @@ class TargetsIn(Strict):
 
 
 class ControllerIn(Strict):
-    mode: Literal["agent", "pi", "mpc", "manual"]
+    mode: Mode
 
 
 class ManualIn(Strict):
@@ -61,7 +62,7 @@ class ShieldIn(Strict):
 
 
 class SpeedIn(Strict):
-    speed: Literal["1", "10", "60", "max"]
+    speed: Speed
 
 
 class StateIn(Strict):
@@ -72,7 +73,7 @@ class StateIn(Strict):
 
 
 class ResetIn(Strict):
-    initial_condition: Literal["paper-90", "paper-50", "paper-30"] | StateIn = "paper-50"
+    initial_condition: SnapshotName | StateIn = "paper-50"
     allow_violation: bool = False
     """Start even from a state that already breaks a limit (the plant starts stopped)."""
 

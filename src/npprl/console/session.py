@@ -11,7 +11,7 @@ import threading
 import weakref
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import IO, Any, Literal
+from typing import IO, Any, Literal, get_args
 
 import numpy as np
 
@@ -26,7 +26,9 @@ from npprl.plant import DEVICES, SNAPSHOTS, Violation
 from npprl.plant.limits import violation
 
 Mode = Literal["agent", "pi", "mpc", "manual"]
-SPEEDS = {"1": 1.0, "10": 10.0, "60": 60.0, "max": math.inf}
+MODES: tuple[str, ...] = get_args(Mode)
+Speed = Literal["1", "10", "60", "max"]
+SPEEDS: dict[str, float] = dict(zip(get_args(Speed), (1.0, 10.0, 60.0, math.inf), strict=True))
 TREND_EVERY_S = 10
 """Trend resolution after a reset [s]; it doubles each time the trend buffer fills."""
 TREND_POINTS = 2048
@@ -207,8 +209,8 @@ class ConsoleSession:
             self.core.set_target(0, **target)
 
     def set_mode(self, mode: str) -> None:
-        if mode not in ("agent", "pi", "mpc", "manual"):
-            raise ValueError(f"controller {mode!r}: use agent, pi, mpc or manual")
+        if mode not in MODES:
+            raise ValueError(f"controller {mode!r}: use one of {list(MODES)}")
         if mode == "agent" and self.agent is None:
             raise ValueError(
                 "no agent loaded: start the console with --controller pretrained or a run folder"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Literal, NamedTuple, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,7 +21,8 @@ DEVICES: tuple[str, ...] = ("charging", "letdown", "heater", "rhr_hx_discharge",
 DEFAULT_DEVICES = (0.5, 0.5, 0.5, 0.5, 0.0)
 """Positions used when a reset names none: heater and RHR Hx at 50%, spray closed."""
 
-SNAPSHOTS: dict[str, float] = {"paper-90": 90.0, "paper-50": 50.0, "paper-30": 30.0}
+SnapshotName = Literal["paper-90", "paper-50", "paper-30"]
+SNAPSHOTS: dict[str, float] = dict(zip(get_args(SnapshotName), (90.0, 50.0, 30.0), strict=True))
 """The paper's three initial snapshots after bubble creation, by PZR level [%]."""
 PAPER_PRESSURE_RANGE_KGCM2 = (24.6, 28.1)
 PAPER_TEMPERATURE_C = 80.0
