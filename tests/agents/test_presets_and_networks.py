@@ -98,14 +98,28 @@ def test_deviation_features_are_in_tolerance_units() -> None:
     np.testing.assert_allclose(out[0, -3:].numpy() * 5.0, [1.0, -2.0, 3.0], rtol=1e-5)
 
 
-def test_monitor_wall_time_counts_each_second_once(tmp_path: Path) -> None:
+def test_run_wall_time_counts_each_second_once(tmp_path: Path) -> None:
     """Regression: checkpoints store the running wall time; it must not be added again."""
     import time
 
-    from npprl.agents.training import RunDir, TrainMonitor
+    from npprl.agents.training import RunContext, RunDir, RunState
 
-    state = {"episodes": 0, "wall_s": 100.0}
-    monitor = TrainMonitor(RunDir(tmp_path), FAST, 10, state, show_progress=False)
-    state["wall_s"] = 500.0  # what a checkpoint writes
+    ctx = RunContext(RunDir(tmp_path), FAST, RunState(wall_s=100.0))
+    ctx.update(wall_s=500.0)  # what a checkpoint writes
     time.sleep(0.01)
-    assert 100.0 < monitor.elapsed() < 101.0
+    assert 100.0 < ctx.elapsed() < 101.0
+
+
+def test_run_state_round_trips_and_refuses_what_is_not_one() -> None:
+    from npprl.agents.training import RunState
+
+    fresh = RunState()
+    assert fresh.to_dict() == {"episodes": 0, "wall_s": 0.0, "timesteps": 0, "buffer_saved": False}
+    done = RunState(episodes=3, wall_s=9.5, best_score=(0.9, -0.0, 12.0), best_timesteps=800)
+    data = done.to_dict()
+    assert data["best_score"] == [0.9, -0.0, 12.0] and "first_90_wall_s" not in data
+    assert RunState.from_dict(data) == done
+    with pytest.raises(ValueError, match="needs episodes and wall_s"):
+        RunState.from_dict({"episodes": 1})
+    with pytest.raises(ValueError, match=r"unknown field\(s\) \['bogus'\]"):
+        RunState.from_dict({"episodes": 1, "wall_s": 0.0, "bogus": 1})

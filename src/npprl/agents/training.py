@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +23,7 @@ import numpy as np
 import stable_baselines3
 import torch as th
 from stable_baselines3 import SAC, HerReplayBuffer
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
@@ -86,17 +86,17 @@ class RunDir:
         return self.checkpoints / "state.json"
 
 
-def _graceful_sigint(monitor: TrainMonitor) -> Any:
-    """The first Ctrl-C asks the monitor to stop at the next step (SB3 then leaves ``learn``
-    cleanly), wherever the signal lands, a finaliser included, where a KeyboardInterrupt
-    would be swallowed; a second Ctrl-C interrupts at once. Returns the handler to restore
-    (None off the main thread, where signals cannot be set)."""
+def _graceful_sigint(stop: StopOnRequest) -> Any:
+    """The first Ctrl-C asks ``stop`` to end training at the next step (SB3 then leaves
+    ``learn`` cleanly), wherever the signal lands, a finaliser included, where a
+    KeyboardInterrupt would be swallowed; a second Ctrl-C interrupts at once. Returns the
+    handler to restore (None off the main thread, where signals cannot be set)."""
     if threading.current_thread() is not threading.main_thread():
         return None
     previous = signal.getsignal(signal.SIGINT)
 
     def request_stop(signum: int, frame: Any) -> None:
-        monitor.stop_requested = True
+        stop.requested = True
         signal.signal(signal.SIGINT, previous)
 
     signal.signal(signal.SIGINT, request_stop)
@@ -166,72 +166,112 @@ def evaluate_model(model: SAC, seeds: list[int], observe_devices: bool) -> dict[
     return summarize(run_episodes(controller, seeds, observe_devices=observe_devices))
 
 
-class TrainMonitor(BaseCallback):
-    """Progress bar, per-episode reward terms, validation, checkpoints."""
+@dataclass(frozen=True)
+class RunState:
+    """What a run has done so far, as RUN/checkpoints/state.json keeps it: read by resume,
+    by ``npprl.agents.ship`` (through RUN/eval.json) and by the report. Unset fields (no
+    validation yet) are left out of the JSON."""
 
-    model: SAC
+    episodes: int = 0
+    wall_s: float = 0.0
+    """Wall-clock seconds of training over every session of the run."""
+    timesteps: int = 0
+    next_eval: int | None = None
+    """The transition count of the next validation (None: the preset's first)."""
+    buffer_saved: bool = False
+    """Whether the replay buffer next to the last checkpoint belongs to it."""
+    best_score: tuple[float, float, float] | None = None
+    """(success, −violations, mean return) of the best validation: the best model's."""
+    best_success: float | None = None
+    best_timesteps: int | None = None
+    first_90_wall_s: float | None = None
+    """Wall time at which validation success first reached 90%."""
+    first_90_timesteps: int | None = None
 
-    def __init__(
-        self,
-        run: RunDir,
-        preset: TrainPreset,
-        total: int,
-        state: dict[str, Any],
-        show_progress: bool,
-        checkpoint_every_s: float = CHECKPOINT_EVERY_S,
-    ) -> None:
-        super().__init__()
-        self.checkpoint_every_s = checkpoint_every_s
-        self.last_checkpoint = time.perf_counter()
-        self.stop_requested = False
-        """Set by the first Ctrl-C: stop at the next step."""
+    def to_dict(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        if self.best_score is not None:
+            out["best_score"] = list(self.best_score)
+        return {k: v for k, v in out.items() if v is not None}
+
+    @classmethod
+    def from_dict(cls, data: Any) -> RunState:
+        """The state of a state.json; ValueError names what is wrong."""
+        if not isinstance(data, dict) or not {"episodes", "wall_s"} <= set(data):
+            raise ValueError("not an npprl training state (needs episodes and wall_s)")
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ValueError(f"unknown field(s) {unknown}")
+        values = dict(data)
+        if values.get("best_score") is not None:
+            values["best_score"] = tuple(float(x) for x in values["best_score"])
+        return cls(**values)
+
+
+class RunContext:
+    """What the callbacks of one training session share: the run folder, the preset, the
+    run state (replaced, never mutated) and the session's wall clock."""
+
+    def __init__(self, run: RunDir, preset: TrainPreset, state: RunState) -> None:
         self.run = run
         self.preset = preset
-        self.total = total
         self.state = state
-        self.show_progress = show_progress
-        self.recent: deque[bool] = deque(maxlen=100)
         self.started = time.perf_counter()
-        self.wall_before = float(state["wall_s"])  # wall time of earlier sessions (resume)
-        self.next_eval = state.get("next_eval", preset.eval_every_steps)
+        self.wall_before = state.wall_s  # wall time of earlier sessions (resume)
+        self.training_started = False
+        """Set once ``learn`` has started the callbacks (files open, a model to save)."""
 
     def elapsed(self) -> float:
         """Wall-clock seconds of training so far, over all sessions of the run."""
         return self.wall_before + time.perf_counter() - self.started
 
+    def update(self, **changes: Any) -> None:
+        self.state = replace(self.state, **changes)
+
+
+class StopOnRequest(BaseCallback):
+    """Ends training at the next step once ``requested`` (the first Ctrl-C sets it)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.requested = False
+
+    def _on_step(self) -> bool:
+        return not self.requested
+
+
+class EpisodeLog(BaseCallback):
+    """One row of RUN/progress.csv per finished episode: length, return and each reward
+    term, success and violation; keeps the last 100 successes for the progress bar."""
+
+    def __init__(self, ctx: RunContext) -> None:
+        super().__init__()
+        self.ctx = ctx
+        self.recent: deque[bool] = deque(maxlen=100)
+
     def _on_training_start(self) -> None:
         n = self.training_env.num_envs
         self.terms = np.zeros((n, len(mdp.REWARD_TERMS)))
         self.lengths = np.zeros(n, dtype=np.int64)
-        new = not self.run.progress.exists()
-        self.progress_fh = self.run.progress.open("a", newline="")
-        self.progress = csv.writer(self.progress_fh)
+        new = not self.ctx.run.progress.exists()
+        self.fh = self.ctx.run.progress.open("a", newline="")
+        self.writer = csv.writer(self.fh)
         if new:
-            self.progress.writerow(PROGRESS_COLUMNS)
-        self.bar = tqdm(
-            total=self.total,
-            initial=self.num_timesteps,
-            unit="step",
-            disable=not self.show_progress,
-            dynamic_ncols=True,
-            desc=f"train {self.preset.name}",
-        )
+            self.writer.writerow(PROGRESS_COLUMNS)
+        self.ctx.training_started = True
 
     def _on_step(self) -> bool:
-        if self.stop_requested:  # Ctrl-C: leave learn() now (see _graceful_sigint)
-            return False
-        infos = self.locals["infos"]
-        dones = self.locals["dones"]
-        wall = self.elapsed()
+        infos, dones = self.locals["infos"], self.locals["dones"]
+        wall = self.ctx.elapsed()
         for i, info in enumerate(infos):
             self.terms[i] += [info["reward_terms"][t] for t in mdp.REWARD_TERMS]
             self.lengths[i] += 1
             if dones[i]:
-                self.state["episodes"] += 1
+                self.ctx.update(episodes=self.ctx.state.episodes + 1)
                 self.recent.append(bool(info["is_success"]))
-                self.progress.writerow(
+                self.writer.writerow(
                     [
-                        self.state["episodes"],
+                        self.ctx.state.episodes,
                         self.num_timesteps,
                         f"{wall:.1f}",
                         i,
@@ -244,60 +284,122 @@ class TrainMonitor(BaseCallback):
                 )
                 self.terms[i] = 0.0
                 self.lengths[i] = 0
-        self.bar.update(len(infos))
-        if self.recent:
-            self.bar.set_postfix(
-                episodes=self.state["episodes"],
-                success=f"{np.mean(self.recent):.0%}",
-                val=f"{self.state.get('best_success', 0.0):.0%}",
-            )
-        if self.num_timesteps >= self.next_eval:
-            self.next_eval += self.preset.eval_every_steps
-            self.validate(wall)
-        elif time.perf_counter() - self.last_checkpoint >= self.checkpoint_every_s:
-            self.checkpoint(wall, save_buffer=True)  # a kill loses minutes, not 40,000 steps
         return True
 
-    def validate(self, wall: float) -> None:
-        result = evaluate_model(
-            self.model, validation_episodes(self.preset.eval_episodes), self.preset.observe_devices
+    def flush(self) -> None:
+        self.fh.flush()
+
+    def close(self) -> None:
+        self.fh.close()
+
+
+class ProgressBar(BaseCallback):
+    """A tqdm bar: transitions, episodes, recent and best validated success."""
+
+    def __init__(self, ctx: RunContext, total: int, log: EpisodeLog, show: bool) -> None:
+        super().__init__()
+        self.ctx, self.total, self.log, self.show = ctx, total, log, show
+
+    def _on_training_start(self) -> None:
+        self.bar = tqdm(
+            total=self.total,
+            initial=self.num_timesteps,
+            unit="step",
+            disable=not self.show,
+            dynamic_ncols=True,
+            desc=f"train {self.ctx.preset.name}",
         )
-        new = not self.run.validation.exists()
-        with self.run.validation.open("a", newline="") as fh:
+
+    def _on_step(self) -> bool:
+        self.bar.update(len(self.locals["infos"]))
+        if self.log.recent:
+            self.bar.set_postfix(
+                episodes=self.ctx.state.episodes,
+                success=f"{np.mean(self.log.recent):.0%}",
+                val=f"{self.ctx.state.best_success or 0.0:.0%}",
+            )
+        return True
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+class Checkpoints(BaseCallback):
+    """Atomic checkpoints: the model (weights only) and the run state, every
+    ``every_s`` of wall time with the replay buffer (a kill loses minutes, not 40,000
+    steps), and whenever ``save`` is called (each validation, the end of a session)."""
+
+    model: SAC
+
+    def __init__(self, ctx: RunContext, log: EpisodeLog, every_s: float) -> None:
+        super().__init__()
+        self.ctx, self.log, self.every_s = ctx, log, every_s
+        self.last = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if time.perf_counter() - self.last >= self.every_s:
+            self.save(save_buffer=True)
+        return True
+
+    def save(self, save_buffer: bool) -> None:
+        run = self.ctx.run
+        checkpoints.save_model(self.model, run.last)
+        if save_buffer and self.model.replay_buffer is not None:
+            checkpoints.save_buffer(self.model.replay_buffer, run.buffer)  # type: ignore[arg-type]
+        self.last = time.perf_counter()
+        self.ctx.update(
+            timesteps=self.num_timesteps,
+            wall_s=self.ctx.elapsed(),
+            buffer_saved=save_buffer or (self.ctx.state.buffer_saved and run.buffer.exists()),
+        )
+        self.log.flush()
+        _atomic_write(run.state, json.dumps(self.ctx.state.to_dict(), indent=2))
+
+
+class Validation(BaseCallback):
+    """Every ``preset.eval_every_steps`` transitions: deterministic validation episodes
+    (RUN/validation.csv), the best model kept (checkpoints/best.pt: success, then fewest
+    violations, then return), the time to 90% success noted; then a checkpoint."""
+
+    model: SAC
+
+    def __init__(self, ctx: RunContext, save: Checkpoints) -> None:
+        super().__init__()
+        self.ctx, self.checkpoints = ctx, save
+        if ctx.state.next_eval is None:
+            ctx.update(next_eval=ctx.preset.eval_every_steps)
+
+    def _on_step(self) -> bool:
+        next_eval = self.ctx.state.next_eval
+        assert next_eval is not None
+        if self.num_timesteps >= next_eval:
+            self.ctx.update(next_eval=next_eval + self.ctx.preset.eval_every_steps)
+            self.validate()
+            self.checkpoints.save(save_buffer=False)
+        return True
+
+    def validate(self) -> None:
+        ctx, preset = self.ctx, self.ctx.preset
+        wall = ctx.elapsed()
+        result = evaluate_model(
+            self.model, validation_episodes(preset.eval_episodes), preset.observe_devices
+        )
+        new = not ctx.run.validation.exists()
+        with ctx.run.validation.open("a", newline="") as fh:
             writer = csv.writer(fh)
             if new:
                 writer.writerow(["timesteps", "wall_s", *result])
             writer.writerow([self.num_timesteps, f"{wall:.1f}", *result.values()])
         score = (result["success_rate"], -result["violation_rate"], result["mean_return"])
-        best = tuple(self.state.get("best_score", (-math.inf,) * 3))
-        if score > best:
-            self.state["best_score"] = list(score)
-            self.state["best_success"] = result["success_rate"]
-            self.state["best_timesteps"] = self.num_timesteps
-            checkpoints.save_model(self.model, self.run.best)
-        if "first_90_wall_s" not in self.state and result["success_rate"] >= 0.9:
-            self.state["first_90_wall_s"] = wall
-            self.state["first_90_timesteps"] = self.num_timesteps
-        self.checkpoint(wall, save_buffer=False)
-
-    def checkpoint(self, wall: float, save_buffer: bool) -> None:
-        checkpoints.save_model(self.model, self.run.last)
-        if save_buffer and self.model.replay_buffer is not None:
-            checkpoints.save_buffer(self.model.replay_buffer, self.run.buffer)  # type: ignore[arg-type]
-        self.last_checkpoint = time.perf_counter()
-        self.state.update(
-            timesteps=self.num_timesteps,
-            wall_s=wall,
-            next_eval=self.next_eval,
-            buffer_saved=save_buffer
-            or (self.state.get("buffer_saved", False) and self.run.buffer.exists()),
-        )
-        self.progress_fh.flush()
-        _atomic_write(self.run.state, json.dumps(self.state, indent=2))
-
-    def close(self) -> None:
-        self.bar.close()
-        self.progress_fh.close()
+        if score > (ctx.state.best_score or (-math.inf,) * 3):
+            ctx.update(
+                best_score=score,
+                best_success=result["success_rate"],
+                best_timesteps=self.num_timesteps,
+            )
+            checkpoints.save_model(self.model, ctx.run.best)
+        if ctx.state.first_90_wall_s is None and result["success_rate"] >= 0.9:
+            ctx.update(first_90_wall_s=wall, first_90_timesteps=self.num_timesteps)
 
 
 def _config_toml(preset: TrainPreset, seed: int, command: list[str]) -> str:
@@ -318,6 +420,129 @@ def _config_toml(preset: TrainPreset, seed: int, command: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+@dataclass
+class Session:
+    """A prepared training session: the model, its environment and the run it continues."""
+
+    ctx: RunContext
+    model: SAC
+    seed: int
+    resume: bool
+    command: list[str]
+
+
+def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: list[str]) -> Session:
+    """Check the run folder, then build the model (new: writes config.toml; resumed: loads
+    the last checkpoint, its replay buffer and the run state, after checking the preset)."""
+    run = RunDir(Path(out))
+    if run.root.exists() and any(run.root.iterdir()) and not resume:
+        raise FileExistsError(
+            f"run folder {run.root} is not empty: pass --resume to continue "
+            "it, or choose another --out"
+        )
+    if resume:
+        checkpoints.refuse_pickles(run.checkpoints)
+        if not run.last.exists():
+            raise FileNotFoundError(f"--resume: no checkpoint at {run.last}")
+    run.checkpoints.mkdir(parents=True, exist_ok=True)
+    env = HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
+    env.seed(seed)
+    state = RunState()
+    if resume:
+        saved = TrainPreset.from_toml(run.root / "config.toml")
+        if saved.replace(total_timesteps=preset.total_timesteps) != preset:
+            raise ValueError(
+                f"--resume: {run.root} was trained with a different preset "
+                f"({saved.name}); rerun with the same options (only "
+                "--timesteps may change)"
+            )
+        try:
+            state = RunState.from_dict(json.loads(run.state.read_text()))
+        except (OSError, json.JSONDecodeError, TypeError) as exc:
+            raise ValueError(f"--resume: {run.state} unreadable ({exc})") from None
+        except ValueError as exc:
+            raise ValueError(f"--resume: {run.state}: {exc}") from None
+        model = build_model(preset, env, seed, run.root / "tensorboard")
+        checkpoints.load_model(model, run.last)
+        if state.buffer_saved and run.buffer.exists():
+            checkpoints.load_buffer(model.replay_buffer, run.buffer)  # type: ignore[arg-type]
+    else:
+        _atomic_write(run.root / "config.toml", _config_toml(preset, seed, command))
+        model = build_model(preset, env, seed, run.root / "tensorboard")
+    return Session(RunContext(run, preset, state), model, seed, resume, command)
+
+
+def learn(session: Session, show_progress: bool, checkpoint_every_s: float) -> bool:
+    """Train up to the preset's total transitions through the callbacks; the session's
+    last checkpoint (with the replay buffer) is saved however it ends. True if it was
+    interrupted (Ctrl-C)."""
+    ctx, model = session.ctx, session.model
+    stop = StopOnRequest()
+    log = EpisodeLog(ctx)
+    bar = ProgressBar(ctx, ctx.preset.total_timesteps, log, show_progress)
+    save = Checkpoints(ctx, log, checkpoint_every_s)
+    callbacks = CallbackList([stop, log, bar, Validation(ctx, save), save])
+    remaining = ctx.preset.total_timesteps - model.num_timesteps
+    interrupted = False
+    previous = _graceful_sigint(stop)
+    try:
+        if remaining > 0:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callbacks,
+                reset_num_timesteps=not session.resume,
+                tb_log_name="sac",
+                log_interval=10,
+            )
+        interrupted = stop.requested
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+        if ctx.training_started:
+            save.save(save_buffer=True)
+            log.close()
+            bar.close()
+    return interrupted
+
+
+def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
+    """The run's result: the best validated policy saved as RUN/model.zip and exported as
+    RUN/actor, tested on unseen seeds; RUN/eval.json."""
+    ctx, model = session.ctx, session.model
+    run, preset, state = ctx.run, ctx.preset, ctx.state
+    if run.best.exists():  # the best validated policy becomes the run's result
+        checkpoints.load_policy(model, run.best)
+    _atomic_save_model(model, run.root / "model.zip")
+    card = {
+        "preset": preset.name,
+        "seed": session.seed,
+        "timesteps": state.best_timesteps or model.num_timesteps,
+        "observe_devices": preset.observe_devices,
+        "command": " ".join(session.command),
+        "train_wall_s": state.wall_s,
+    }
+    actor = ActorPolicy.from_sb3(model, card)
+    actor.save(run.root / "actor")
+    seeds = [TEST_SEED + k for k in range(test_episodes)]
+    test = summarize(
+        run_episodes(lambda o: actor.predict(o)[0], seeds, observe_devices=preset.observe_devices)
+    )
+    result: dict[str, Any] = {
+        "interrupted": False,
+        "timesteps": model.num_timesteps,
+        "state": state.to_dict(),
+        "test": test,
+        "test_seeds": [seeds[0], seeds[-1]],
+        "actor": card,
+        "first_90_wall_s": state.first_90_wall_s,
+        "best_validation_success": state.best_success,
+    }
+    _atomic_write(run.root / "eval.json", json.dumps(result, indent=2) + "\n")
+    return result
+
+
 def train(
     preset: TrainPreset,
     seed: int,
@@ -335,96 +560,11 @@ def train(
         raise ValueError(f"test_episodes = {test_episodes}: need at least 1")
     if not checkpoint_every_s > 0:
         raise ValueError(f"checkpoint_every_s = {checkpoint_every_s}: must be > 0")
-    run = RunDir(Path(out))
-    if run.root.exists() and any(run.root.iterdir()) and not resume:
-        raise FileExistsError(
-            f"run folder {run.root} is not empty: pass --resume to continue "
-            "it, or choose another --out"
-        )
-    if resume:
-        checkpoints.refuse_pickles(run.checkpoints)
-        if not run.last.exists():
-            raise FileNotFoundError(f"--resume: no checkpoint at {run.last}")
-    run.checkpoints.mkdir(parents=True, exist_ok=True)
-    env = HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
-    env.seed(seed)
-    state: dict[str, Any] = {"episodes": 0, "wall_s": 0.0}
-    if resume:
-        saved = TrainPreset.from_toml(run.root / "config.toml")
-        if saved.replace(total_timesteps=preset.total_timesteps) != preset:
-            raise ValueError(
-                f"--resume: {run.root} was trained with a different preset "
-                f"({saved.name}); rerun with the same options (only "
-                "--timesteps may change)"
-            )
-        try:
-            state = json.loads(run.state.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ValueError(f"--resume: {run.state} unreadable ({exc})") from None
-        if not isinstance(state, dict) or not {"episodes", "wall_s"} <= set(state):
-            raise ValueError(f"--resume: {run.state} is not an npprl training state")
-        model = build_model(preset, env, seed, run.root / "tensorboard")
-        checkpoints.load_model(model, run.last)
-        if state.get("buffer_saved") and run.buffer.exists():
-            checkpoints.load_buffer(model.replay_buffer, run.buffer)  # type: ignore[arg-type]
-    else:
-        _atomic_write(run.root / "config.toml", _config_toml(preset, seed, command or sys.argv))
-        model = build_model(preset, env, seed, run.root / "tensorboard")
-    monitor = TrainMonitor(
-        run, preset, preset.total_timesteps, state, show_progress, checkpoint_every_s
-    )
-    remaining = preset.total_timesteps - model.num_timesteps
-    interrupted = False
-    previous = _graceful_sigint(monitor)
-    try:
-        if remaining > 0:
-            model.learn(
-                total_timesteps=remaining,
-                callback=monitor,
-                reset_num_timesteps=not resume,
-                tb_log_name="sac",
-                log_interval=10,
-            )
-        interrupted = monitor.stop_requested
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
-        if hasattr(monitor, "bar"):
-            monitor.checkpoint(monitor.elapsed(), save_buffer=True)
-            monitor.close()
-    result: dict[str, Any] = {
-        "interrupted": interrupted,
-        "timesteps": model.num_timesteps,
-        "state": state,
-    }
-    if interrupted:
-        return result
-    if run.best.exists():  # the best validated policy becomes the run's result
-        checkpoints.load_policy(model, run.best)
-    final = model
-    _atomic_save_model(final, run.root / "model.zip")
-    card = {
-        "preset": preset.name,
-        "seed": seed,
-        "timesteps": state.get("best_timesteps", model.num_timesteps),
-        "observe_devices": preset.observe_devices,
-        "command": " ".join(command or sys.argv),
-        "train_wall_s": state["wall_s"],
-    }
-    actor = ActorPolicy.from_sb3(final, card)
-    actor.save(run.root / "actor")
-    seeds = [TEST_SEED + k for k in range(test_episodes)]
-    test = summarize(
-        run_episodes(lambda o: actor.predict(o)[0], seeds, observe_devices=preset.observe_devices)
-    )
-    result.update(
-        test=test,
-        test_seeds=[seeds[0], seeds[-1]],
-        actor=card,
-        first_90_wall_s=state.get("first_90_wall_s"),
-        best_validation_success=state.get("best_success"),
-    )
-    _atomic_write(run.root / "eval.json", json.dumps(result, indent=2) + "\n")
-    return result
+    session = prepare(preset, seed, out, resume, command or sys.argv)
+    if learn(session, show_progress, checkpoint_every_s):
+        return {
+            "interrupted": True,
+            "timesteps": session.model.num_timesteps,
+            "state": session.ctx.state.to_dict(),
+        }
+    return finalize(session, test_episodes)
