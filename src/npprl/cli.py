@@ -7,9 +7,9 @@ import json
 import os
 import shutil
 import sys
-import tomllib
+from dataclasses import fields
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Literal, NoReturn, get_args, get_origin, get_type_hints
 
 from npprl.protocol import EVALUATION_SEED
 
@@ -168,15 +168,50 @@ def clear_run_folder(out: Path) -> None:
     shutil.rmtree(out)
 
 
-def _override(text: str) -> tuple[str, Any]:
-    if "=" not in text:
-        raise argparse.ArgumentTypeError(f"--set {text!r}: use FIELD=VALUE")
-    key, value = text.split("=", 1)
-    try:
-        parsed = tomllib.loads(f"v = {value}")["v"]
-    except tomllib.TOMLDecodeError:
-        parsed = value
-    return key.strip(), parsed
+PRESET_FLAG_ALIASES = {"total_timesteps": ("--timesteps",)}
+
+
+def _add_preset_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per TrainPreset field (``--batch-size``, ``--her`` ...), typed from its
+    annotation, its docstring as the help text (CleanRL's dataclass-to-CLI); unset flags
+    keep the preset's value."""
+    from npprl.agents.presets import PRESETS, TrainPreset, field_docs
+
+    docs = field_docs()
+    hints = get_type_hints(TrainPreset)
+    group = parser.add_argument_group(
+        "preset fields", "override one field of --preset (default: the preset's value)"
+    )
+    for f in fields(TrainPreset):
+        if f.name == "name":
+            continue
+        kind = hints[f.name]
+        fast = getattr(PRESETS["fast"], f.name)
+        shown = " ".join(map(str, fast)) if isinstance(fast, tuple) else fast
+        kwargs: dict[str, Any] = {
+            "dest": f"preset_{f.name}",
+            "default": None,
+            "help": f"{docs.get(f.name, '')} (fast: {shown})".replace("%", "%%"),
+        }
+        if get_origin(kind) is Literal:
+            kwargs["choices"] = list(get_args(kind))
+        elif kind is bool:
+            kwargs["action"] = argparse.BooleanOptionalAction
+        elif get_origin(kind) is tuple:
+            kwargs.update(nargs="+", type=int, metavar="UNITS")
+        else:
+            kwargs["type"] = kind
+            kwargs["metavar"] = kind.__name__.upper()
+        flag = "--" + f.name.replace("_", "-")
+        group.add_argument(flag, *PRESET_FLAG_ALIASES.get(f.name, ()), **kwargs)
+
+
+def _preset_changes(args: argparse.Namespace) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in vars(args).items():
+        if key.startswith("preset_") and value is not None:
+            out[key.removeprefix("preset_")] = tuple(value) if isinstance(value, list) else value
+    return out
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -191,25 +226,8 @@ def _train(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"npprl train: --preset: {exc}", file=sys.stderr)
         return 2
-    changes: dict[str, Any] = dict(args.set or [])
-    if args.timesteps is not None:
-        changes["total_timesteps"] = args.timesteps
-    if args.n_envs is not None:
-        changes["n_envs"] = args.n_envs
-    if args.her is not None:
-        changes["her"] = args.her
-    unknown = sorted(set(changes) - set(preset.to_dict()))
-    if unknown:
-        print(
-            f"npprl train: unknown preset field(s) {unknown}; fields: "
-            f"{', '.join(preset.to_dict())}",
-            file=sys.stderr,
-        )
-        return 2
     try:
-        preset = preset.replace(
-            **{k: tuple(v) if isinstance(v, list) else v for k, v in changes.items()}
-        )
+        preset = preset.replace(**_preset_changes(args))
     except (TypeError, ValueError) as exc:
         print(f"npprl train: {exc}", file=sys.stderr)
         return 2
@@ -370,22 +388,8 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--preset", default="fast", help="fast (default) or paper")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", required=True, help="run folder")
-    t.add_argument("--timesteps", type=int, help="total environment transitions")
-    t.add_argument("--n-envs", type=int, help="plants stepped together")
-    t.add_argument(
-        "--her",
-        choices=["future", "paper", "off"],
-        help="hindsight relabelling: SB3's future, the paper's, or off (ablation)",
-    )
     t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     t.add_argument("--overwrite", action="store_true", help="clear --out first")
-    t.add_argument(
-        "--set",
-        type=_override,
-        action="append",
-        metavar="FIELD=VALUE",
-        help="override any preset field (repeatable)",
-    )
     t.add_argument("--test-episodes", type=_positive, default=100)
     t.add_argument("--threads", type=_positive, default=os.environ.get("NPPRL_THREADS", "2"))
     t.add_argument(
@@ -395,6 +399,7 @@ def main(argv: list[str] | None = None) -> int:
         help="wall-clock minutes between checkpoints (besides each validation)",
     )
     t.add_argument("--no-progress", action="store_true")
+    _add_preset_flags(t)
     t.set_defaults(func=_train)
     e = sub.add_parser("evaluate", help="evaluate a controller on a suite of episodes")
     e.add_argument(

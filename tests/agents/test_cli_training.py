@@ -71,7 +71,7 @@ def test_resume_continues_from_the_saved_step_count(tmp_path: Path) -> None:
     state = json.loads((out / "checkpoints" / "state.json").read_text())
     assert state["timesteps"] == 2400
     assert len((out / "progress.csv").read_text().splitlines()) > rows  # appended
-    mismatched = npprl_cli("train", "--out", str(out), "--resume", *tiny, "--set", "tau=0.5")
+    mismatched = npprl_cli("train", "--out", str(out), "--resume", *tiny, "--tau", "0.5")
     assert mismatched.returncode == 2 and "different preset" in mismatched.stderr
     # a damaged checkpoint is refused in one line
     last = out / "checkpoints" / "last.pt"
@@ -240,9 +240,13 @@ def test_overwrite_removes_only_npprl_run_folders(tmp_path: Path) -> None:
 
 
 def test_bad_cli_input_is_refused(tmp_path: Path) -> None:
-    result = npprl_cli("train", "--out", str(tmp_path / "r"), "--set", "gama=0.9")
-    assert result.returncode == 2 and "unknown preset field(s) ['gama']" in result.stderr
-    result = npprl_cli("train", "--out", str(tmp_path / "r"), "--set", "gamma=2.0")
+    result = npprl_cli("train", "--out", str(tmp_path / "r"), "--gama", "0.9")
+    assert result.returncode == 2 and "unrecognized arguments: --gama" in result.stderr
+    result = npprl_cli("train", "--out", str(tmp_path / "r"), "--gamma", "2.0")
     assert result.returncode == 2 and "gamma" in result.stderr
+    result = npprl_cli("train", "--out", str(tmp_path / "r"), "--batch-size", "many")
+    assert result.returncode == 2 and "--batch-size: invalid int value: 'many'" in result.stderr
+    result = npprl_cli("train", "--out", str(tmp_path / "r"), "--her", "always")
+    assert result.returncode == 2 and "invalid choice: 'always'" in result.stderr
     result = npprl_cli("train", "--out", str(tmp_path / "r"), "--resume")
     assert result.returncode == 2 and "no checkpoint" in result.stderr

@@ -123,3 +123,28 @@ def test_run_state_round_trips_and_refuses_what_is_not_one() -> None:
         RunState.from_dict({"episodes": 1})
     with pytest.raises(ValueError, match=r"unknown field\(s\) \['bogus'\]"):
         RunState.from_dict({"episodes": 1, "wall_s": 0.0, "bogus": 1})
+
+
+def test_every_preset_field_has_a_documented_typed_flag() -> None:
+    import argparse
+    from dataclasses import fields
+
+    from npprl.agents.presets import TrainPreset, field_docs
+    from npprl.cli import _add_preset_flags, _preset_changes
+
+    docs = field_docs()
+    assert set(docs) == {f.name for f in fields(TrainPreset)}
+    assert all(len(d) > 10 for d in docs.values())
+    parser = argparse.ArgumentParser()
+    _add_preset_flags(parser)
+    args = parser.parse_args(
+        ["--timesteps", "900", "--actor-net", "64", "32", "--no-observe-devices", "--her", "off"]
+    )
+    assert _preset_changes(args) == {
+        "total_timesteps": 900,
+        "actor_net": (64, 32),
+        "observe_devices": False,
+        "her": "off",
+    }
+    assert _preset_changes(parser.parse_args([])) == {}
+    assert FAST.replace(**_preset_changes(args)).actor_net == (64, 32)

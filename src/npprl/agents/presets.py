@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
+import itertools
 import math
 import tomllib
 from dataclasses import dataclass, fields
@@ -20,6 +23,7 @@ class TrainPreset:
     """Every hyperparameter of a SAC (+ HER) run. One line of doc per field."""
 
     name: str
+    """The preset's name (fast, paper), kept in every run's config.toml."""
     n_envs: int
     """Plants stepped together (one batched environment)."""
     total_timesteps: int
@@ -27,8 +31,11 @@ class TrainPreset:
     learning_rate: float
     """Adam step size for actor, critics and the entropy temperature (SB3 uses one)."""
     batch_size: int
+    """Transitions per gradient update."""
     buffer_size: int
+    """Replay buffer capacity [transitions]."""
     gamma: float
+    """Discount factor per 60-s step."""
     tau: float
     """Target-critic Polyak coefficient."""
     train_freq: int
@@ -40,7 +47,9 @@ class TrainPreset:
     ent_coef: str
     """'auto', or 'auto_X' to start the learned temperature at X."""
     target_entropy: float
+    """Entropy the learned temperature aims at (SB3's default is −5 for 5 actions)."""
     actor_net: tuple[int, ...]
+    """Hidden layers of the actor."""
     critic: CriticKind
     """'mlp' (SB3's) or 'two-channel' (the paper's state and action channels)."""
     critic_net: tuple[int, ...]
@@ -48,12 +57,15 @@ class TrainPreset:
     her: HerMode
     """'future' (SB3), 'paper' (5% of transitions, goal 3 steps ahead) or 'off'."""
     her_n_sampled_goal: int
+    """Relabelled goals per real one (HER's k)."""
     weight_decay: float
     """Adam L2 weight decay (the paper's code: L2 0.01 on hidden layers)."""
     observe_devices: bool
+    """Append the five actual device positions to the observation."""
     eval_every_steps: int
     """Transitions between deterministic validation runs."""
     eval_episodes: int
+    """Validation episodes per validation run."""
 
     def __post_init__(self) -> None:
         self._check_types()
@@ -93,7 +105,7 @@ class TrainPreset:
             )
 
     def _check_types(self) -> None:
-        """Each field of its declared kind (TOML and --set can give anything)."""
+        """Each field of its declared kind (a config.toml can hold anything)."""
         for f in fields(self):
             value = getattr(self, f.name)
             kind = str(f.type)
@@ -201,6 +213,24 @@ FAST = TrainPreset(
 )
 
 PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, FAST)}
+
+
+def field_docs() -> dict[str, str]:
+    """Each TrainPreset field's docstring (the string under it in the class body), one line:
+    the help text of its ``npprl train`` flag."""
+    tree = ast.parse(inspect.getsource(TrainPreset))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, after in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(after, ast.Expr)
+            and isinstance(after.value, ast.Constant)
+            and isinstance(after.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
 
 
 def get(name: str) -> TrainPreset:
