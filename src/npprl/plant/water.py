@@ -16,6 +16,7 @@ interpolated linearly in the kernel, so that value and slope come from one looku
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from functools import cache
 from typing import NamedTuple
 
@@ -137,109 +138,87 @@ def _segment(x0: float, inv_dx: float, n: float, x: float) -> int:
     return i
 
 
-@njit(cache=True)
-def liquid_temperature_from_u(
-    liq: NDArray[np.float64], g: NDArray[np.float64], u: float, t_guess: float
+@njit(cache=True, inline="always")
+def _invert(
+    table: NDArray[np.float64],
+    row: int,
+    other: int,
+    weight: float,
+    x0: float,
+    inv_dx: float,
+    n: float,
+    y: float,
+    x_guess: float,
 ) -> float:
-    """Invert the liquid internal energy: T [°C] with u_f(T) = u.
+    """The grid coordinate x at which the piecewise-linear, monotonic table values
+    ``table[row] + weight * table[other]`` equal y (the one segment walk of every inversion).
 
-    The table is piecewise linear and increasing, so the answer lies on one segment: start at
-    the guess's segment and walk until the linear solution falls inside it (usually at once).
-    Beyond the table the end segments extend linearly."""
-    t0, inv_dt, n = g[G_T0], g[G_TINV], g[G_TN]
-    i = _segment(t0, inv_dt, n, t_guess)
+    The answer lies on one segment: start at the guess's segment and walk until the linear
+    solution falls inside it (usually at once). Beyond the table the end segments extend
+    linearly; NaN if the walk does not end."""
+    i = _segment(x0, inv_dx, n, x_guess)
     for _ in range(int(n)):
-        a = liq[LIQ_U, i]
-        b = liq[LIQ_U, i + 1]
-        s = (u - a) / (b - a)
+        a = table[row, i] + weight * table[other, i]
+        b = table[row, i + 1] + weight * table[other, i + 1]
+        s = (y - a) / (b - a)
         if s < 0.0 and i > 0:
             i -= 1
         elif s > 1.0 and i < n - 2:
             i += 1
         else:
-            return float(t0 + (i + s) / inv_dt)
+            return float(x0 + (i + s) / inv_dx)
     return math.nan
+
+
+@njit(cache=True)
+def liquid_temperature_from_u(
+    liq: NDArray[np.float64], g: NDArray[np.float64], u: float, t_guess: float
+) -> float:
+    """Invert the liquid internal energy: T [°C] with u_f(T) = u [J/kg]."""
+    return _invert(liq, LIQ_U, LIQ_V, 0.0, g[G_T0], g[G_TINV], g[G_TN], u, t_guess)
 
 
 @njit(cache=True)
 def liquid_temperature_from_h(
     liq: NDArray[np.float64], g: NDArray[np.float64], h: float, p_pa: float, t_guess: float
 ) -> float:
-    """Invert the liquid enthalpy h = u(T) + p v(T) at pressure p_pa: T [°C] (segment walk)."""
-    t0, inv_dt, n = g[G_T0], g[G_TINV], g[G_TN]
-    i = _segment(t0, inv_dt, n, t_guess)
-    for _ in range(int(n)):
-        a = liq[LIQ_U, i] + p_pa * liq[LIQ_V, i]
-        b = liq[LIQ_U, i + 1] + p_pa * liq[LIQ_V, i + 1]
-        s = (h - a) / (b - a)
-        if s < 0.0 and i > 0:
-            i -= 1
-        elif s > 1.0 and i < n - 2:
-            i += 1
-        else:
-            return float(t0 + (i + s) / inv_dt)
-    return math.nan
+    """Invert the liquid enthalpy h = u(T) + p v(T) [J/kg] at pressure p_pa [Pa]: T [°C]."""
+    return _invert(liq, LIQ_U, LIQ_V, p_pa, g[G_T0], g[G_TINV], g[G_TN], h, t_guess)
 
 
 @njit(cache=True)
 def pressure_from_vg(
     sat: NDArray[np.float64], g: NDArray[np.float64], vg: float, p_guess: float
 ) -> float:
-    """Invert saturated-vapor volume: the pressure [Pa] at which v_g(p) = vg (segment walk
-    on the decreasing table)."""
-    p0, inv_dp, n = g[G_P0], g[G_PINV], g[G_PN]
-    i = _segment(p0, inv_dp, n, p_guess)
-    for _ in range(int(n)):
-        a = sat[SAT_VG, i]
-        b = sat[SAT_VG, i + 1]
-        s = (vg - a) / (b - a)
-        if s < 0.0 and i > 0:
-            i -= 1
-        elif s > 1.0 and i < n - 2:
-            i += 1
-        else:
-            return float(p0 + (i + s) / inv_dp)
-    return math.nan
+    """Invert saturated-vapor volume: the pressure [Pa] at which v_g(p) = vg [m³/kg] (the
+    table decreases)."""
+    return _invert(sat, SAT_VG, SAT_VG, 0.0, g[G_P0], g[G_PINV], g[G_PN], vg, p_guess)
 
 
 # ---------------------------------------------------------------------------------------------
 # NumPy-facing helpers (the same interpolation as the kernel, for settling, docs and tests)
 
 
-def _interp(
-    x: ArrayLike, grid: NDArray[np.float64], values: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    return np.asarray(np.interp(np.asarray(x, dtype=np.float64), grid, values), dtype=np.float64)
+def _from_table(axis: str, row: int, doc: str) -> Callable[[ArrayLike], NDArray[np.float64]]:
+    """A NumPy function of pressure [Pa] (``axis`` "p") or temperature [°C] ("t"): the same
+    linear interpolation on the same table as the kernel."""
+
+    def interpolate(x: ArrayLike) -> NDArray[np.float64]:
+        tb = tables()
+        grid, table = (tb.p_pa, tb.saturation) if axis == "p" else (tb.t_c, tb.liquid)
+        return np.asarray(np.interp(np.asarray(x, dtype=np.float64), grid, table[row]))
+
+    interpolate.__doc__ = doc
+    return interpolate
 
 
-def saturation_temperature_c(pressure_pa: ArrayLike) -> NDArray[np.float64]:
-    """T_sat [°C] at pressure [Pa], from the table."""
-    tb = tables()
-    return _interp(pressure_pa, tb.p_pa, tb.saturation[SAT_T])
-
-
-def vapor_volume(pressure_pa: ArrayLike) -> NDArray[np.float64]:
-    """Saturated-vapor specific volume [m³/kg] at pressure [Pa], from the table."""
-    tb = tables()
-    return _interp(pressure_pa, tb.p_pa, tb.saturation[SAT_VG])
-
-
-def vapor_internal_energy(pressure_pa: ArrayLike) -> NDArray[np.float64]:
-    """Saturated-vapor specific internal energy [J/kg] at pressure [Pa], from the table."""
-    tb = tables()
-    return _interp(pressure_pa, tb.p_pa, tb.saturation[SAT_UG])
-
-
-def liquid_internal_energy(temperature_c: ArrayLike) -> NDArray[np.float64]:
-    """Liquid specific internal energy [J/kg] at temperature [°C], from the table."""
-    tb = tables()
-    return _interp(temperature_c, tb.t_c, tb.liquid[LIQ_U])
-
-
-def liquid_volume(temperature_c: ArrayLike) -> NDArray[np.float64]:
-    """Liquid specific volume [m³/kg] at temperature [°C], from the table."""
-    tb = tables()
-    return _interp(temperature_c, tb.t_c, tb.liquid[LIQ_V])
+saturation_temperature_c = _from_table("p", SAT_T, "T_sat [°C] at pressure [Pa].")
+vapor_volume = _from_table("p", SAT_VG, "Saturated-vapor volume [m³/kg] at pressure [Pa].")
+vapor_internal_energy = _from_table(
+    "p", SAT_UG, "Saturated-vapor internal energy [J/kg] at pressure [Pa]."
+)
+liquid_internal_energy = _from_table("t", LIQ_U, "Liquid internal energy [J/kg] at T [°C].")
+liquid_volume = _from_table("t", LIQ_V, "Liquid specific volume [m³/kg] at T [°C].")
 
 
 def liquid_enthalpy(temperature_c: ArrayLike, pressure_pa: ArrayLike) -> NDArray[np.float64]:
