@@ -405,7 +405,8 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument(
         "--controller",
         default="pretrained",
-        help="pretrained, pi, mpc, random, hold, or a run/actor folder",
+        help="pretrained (or pretrained:NAME, another shipped agent), pi, mpc, random, hold, "
+        "or a run/actor folder",
     )
     e.add_argument("--suite", default="paper-heatup")
     e.add_argument("--episodes", type=_positive, default=100)

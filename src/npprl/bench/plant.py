@@ -1,6 +1,6 @@
 """Plant throughput: simulated plant-seconds per wall-second on one core.
 
-    python -m npprl.bench.plant [--sizes 1 16 256 1024] [--seconds 600] [--substeps N]
+    python -m npprl.bench.plant [--sizes 1 16 256 1024] [--seconds 1800] [--substeps N] [--repeat 3]
 
 Each plant starts at a paper snapshot (levels cycle 90/50/30%) and is driven by setpoints that
 change every 60 s (random, the same for every run), the way an agent drives it. The kernel is
