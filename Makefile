@@ -6,7 +6,7 @@ PYTHON ?= python3
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test lint format bench plant-report train evaluate clean
+.PHONY: venv test test-fast lint format bench plant-report train evaluate clean
 
 venv: $(VENV)/.installed
 
@@ -20,6 +20,10 @@ $(VENV)/.installed: pyproject.toml
 
 test: venv
 	$(PY) -m pytest
+
+# Everything but the tests marked slow (end-to-end runs in subprocesses, the golden traces).
+test-fast: venv
+	$(PY) -m pytest -m "not slow"
 
 lint: venv
 	$(VENV)/bin/ruff check src tests
