@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 import torch as th
 
-from tests.agents.conftest import TINY, files, npprl_cli
+from tests.agents.helpers import TINY, files, npprl_cli
 
 SRC = Path(__file__).parents[2] / "src"
 

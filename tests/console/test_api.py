@@ -10,7 +10,7 @@ from fastapi.testclient import TestClient
 
 from npprl.console.session import ConsoleSession
 from npprl.envs.core import TRACE_COLUMNS
-from tests.console.conftest import TOKEN, authorised
+from tests.console.helpers import TOKEN, authorised
 
 
 def _state(client: TestClient) -> dict[str, Any]:

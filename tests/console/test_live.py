@@ -14,7 +14,7 @@ import pytest
 from websockets.sync.client import connect
 
 from npprl.console.session import ConsoleSession
-from tests.console.conftest import TOKEN, serve, tiny_agent
+from tests.console.helpers import TOKEN, serve, tiny_agent
 
 CHROMIUM = Path("/usr/bin/chromium")
 BROWSER_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]

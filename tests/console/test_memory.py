@@ -20,7 +20,7 @@ from websockets.sync.client import connect
 from npprl.console import session as session_module
 from npprl.console.session import ConsoleSession
 from npprl.envs.core import TRACE_COLUMNS
-from tests.console.conftest import tiny_agent
+from tests.console.helpers import free_port, tiny_agent
 
 
 def test_the_trend_halves_its_resolution_instead_of_growing(
@@ -95,7 +95,6 @@ def test_rss_stays_flat_at_max_speed(tmp_path: Path) -> None:
     slope after warm-up must be near zero (it was ~1 MB/s: 150 bytes per plant second)."""
     warmup_s = float(os.environ.get("NPPRL_MEMORY_WARMUP_S", "30"))
     measure_s = float(os.environ.get("NPPRL_MEMORY_MEASURE_S", "40"))
-    from tests.console.conftest import free_port
 
     port = free_port()
     audit = tmp_path / "audit.jsonl"

@@ -12,7 +12,7 @@ from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
 from npprl.console.session import ConsoleSession
-from tests.console.conftest import TOKEN, authorised
+from tests.console.helpers import TOKEN, authorised
 
 STATE = {"pressure_kgcm2": 33.0, "level_pct": 80.0, "temperature_c": 160.0, "steady": True}
 

@@ -12,7 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from npprl.envs import compute_reward, denormalize_goal, normalize_goal, paper_features
 from npprl.envs.heatup import HeatupEnv
 from npprl.plant import DEVICES, PlantParams
-from tests.envs.conftest import make, rollout
+from tests.envs.helpers import make, rollout
 
 INFO_KEYS = {
     "pressure_kgcm2",

@@ -8,7 +8,7 @@ import pytest
 
 from npprl.envs import OperatingRecord, scenarios
 from npprl.envs.core import TRACE_COLUMNS
-from tests.envs.conftest import make
+from tests.envs.helpers import make
 
 
 def test_record_keeps_every_plant_second_and_changes_nothing(tmp_path: Path) -> None:

@@ -8,7 +8,7 @@ import pytest
 from stable_baselines3 import SAC, HerReplayBuffer
 
 from npprl.envs.vector import HeatupVecEnv, HeatupVectorEnv
-from tests.envs.conftest import make
+from tests.envs.helpers import make
 
 N = 4
 SEED = 11

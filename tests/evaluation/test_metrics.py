@@ -9,7 +9,7 @@ import pytest
 from npprl.envs.rollout import Episode
 from npprl.evaluation.metrics import aggregate, wilson_interval
 from npprl.evaluation.run import SCHEMA, evaluate
-from tests.agents.conftest import npprl_cli
+from tests.agents.helpers import npprl_cli
 
 
 def _episode(

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from npprl.evaluation.run import evaluate
-from tests.agents.conftest import npprl_cli
+from tests.agents.helpers import npprl_cli
 
 
 def test_evaluate_with_the_shield_reports_its_interventions() -> None:

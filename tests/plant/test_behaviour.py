@@ -1,6 +1,6 @@
 """The behaviour table of plant-model.md, row by row, and monotonicity over a grid.
 
-Each row starts at P = 26 kg/cm², T = 80 °C with the devices of ``conftest.BASE`` held from
+Each row starts at P = 26 kg/cm², T = 80 °C with the devices of ``helpers.BASE`` held from
 t = 0, unless the row says otherwise."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 
 from npprl.plant import DEVICES, Plant, water
 from npprl.plant.limits import LEVEL_MAX_PCT, Violation
-from tests.plant.conftest import devices, hold
+from tests.plant.helpers import devices, hold
 
 LEVELS = [50.0, 30.0]
 

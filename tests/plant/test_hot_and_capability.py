@@ -12,7 +12,7 @@ from npprl.envs.mdp import TOLERANCE, pressure_range_at
 from npprl.plant import Plant, PlantParams
 from npprl.plant.capability import holding_problem, lowest_holdable_temperature_c
 from npprl.plant.report import hot_rows
-from tests.plant.conftest import devices, hold
+from tests.plant.helpers import devices, hold
 
 HOT = [(150.0, 22.0), (150.0, 40.0), (178.0, 22.0), (178.0, 40.0)]
 

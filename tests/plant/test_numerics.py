@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from npprl.plant import SNAPSHOTS, Plant
-from tests.plant.conftest import TABLE_PARAMS
+from tests.plant.helpers import TABLE_PARAMS
 
 CORNERS = np.array(list(itertools.product([0.0, 1.0], repeat=5)))
 

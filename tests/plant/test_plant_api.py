@@ -7,7 +7,7 @@ import pytest
 
 from npprl.plant import DEFAULT_DEVICES, DEVICES, SNAPSHOTS, Plant, PlantParams, Violation
 from npprl.plant.plant import PAPER_PRESSURE_RANGE_KGCM2
-from tests.plant.conftest import TABLE_PARAMS
+from tests.plant.helpers import TABLE_PARAMS
 
 
 def test_issue_example() -> None:

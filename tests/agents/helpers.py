@@ -1,3 +1,5 @@
+"""Helpers of the training tests: the tiny run's flags, the CLI in a subprocess."""
+
 from __future__ import annotations
 
 import os

@@ -1,3 +1,5 @@
+"""Helpers of the environment tests: the registered environment, a random-action rollout."""
+
 from __future__ import annotations
 
 from typing import Any
