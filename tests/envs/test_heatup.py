@@ -9,7 +9,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from npprl.envs import compute_reward, denormalize_goal, normalize_goal, paper_features
+from npprl.envs import (
+    PAPER_TARGET_RANGES,
+    compute_reward,
+    denormalize_goal,
+    normalize_goal,
+    paper_features,
+)
 from npprl.envs.heatup import HeatupEnv
 from npprl.plant import DEVICES, PlantParams
 from tests.envs.helpers import make, rollout
@@ -183,7 +189,8 @@ def test_non_finite_action_is_refused_and_loses_nothing(bad: float) -> None:
     with pytest.raises(ValueError, match="rhr_hx_discharge"):
         env.step(action)
     np.testing.assert_array_equal(env.unwrapped.plant.get_state().rows, before)
-    env.step(np.zeros(5))  # still usable
+    obs, _, _, _, info = env.step(np.zeros(5))  # still usable: the refused step never ran
+    assert info["time_s"] == 60.0 and env.observation_space.contains(obs)
 
 
 @pytest.mark.parametrize("shape", [(4,), (1, 5), (5, 1), ()])
@@ -228,7 +235,13 @@ def test_set_target_mid_episode() -> None:
     obs, *_, info = env.step(np.zeros(5))
     assert info["target"]["pressure_kgcm2"] == 30.0
     assert denormalize_goal(obs["desired_goal"])[0] == pytest.approx(30.0, rel=1e-6)
-    env.unwrapped.set_target(pressure_kgcm2=44.0, level_pct=50.0, temperature_c=176.0)
+    corner = {"pressure_kgcm2": 44.0, "level_pct": 50.0, "temperature_c": 176.0}
+    env.unwrapped.set_target(**corner)  # all three at once, hot and at high pressure
+    obs, *_, info = env.step(np.zeros(5))
+    assert info["target"] == corner
+    np.testing.assert_allclose(
+        denormalize_goal(obs["desired_goal"]), [44.0, 50.0, 176.0], rtol=1e-6
+    )
 
 
 @pytest.mark.parametrize(
@@ -253,11 +266,17 @@ def test_set_target_outside_the_allowed_ranges_is_refused(target: dict, message:
 
 
 def test_table1_final_pressure_is_an_allowed_target() -> None:
+    """Table 1 ends at 45 kg/cm², above the random targets' range: accepted and pursued."""
     env = make()
-    env.reset(
-        seed=0,
-        options={"target": {"pressure_kgcm2": 45.0, "level_pct": 50.0, "temperature_c": 176.0}},
+    table1 = {"pressure_kgcm2": 45.0, "level_pct": 50.0, "temperature_c": 176.0}
+    assert table1["pressure_kgcm2"] > PAPER_TARGET_RANGES[0][1]
+    obs, info = env.reset(seed=0, options={"target": table1})
+    assert info["target"] == table1
+    np.testing.assert_allclose(
+        denormalize_goal(obs["desired_goal"]), [45.0, 50.0, 176.0], rtol=1e-6
     )
+    _, _, _, _, info = env.step(np.zeros(5))
+    assert info["target"] == table1  # held, not redrawn
 
 
 def test_reset_options() -> None:
