@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from npprl.baselines.pi import PIController
+from npprl.envs import mdp
+from npprl.envs.core import TRACE_COLUMNS
 from npprl.envs.rollout import run_episodes
 from npprl.evaluation import plots, suites
 from npprl.evaluation.report import write_report
@@ -19,44 +21,68 @@ def _not_blank(path: Path) -> None:
     assert image[..., :3].std() > 0.05  # real content, not an empty canvas
 
 
+ROBUSTNESS_RANGES = {
+    "rcp_heat_w": (0.8, 1.2),
+    "decay_heat_w": (0.5, 2.0),
+    "rhr_ua_w_per_k": (0.8, 1.2),
+    "spray_max_kg_s": (0.8, 1.2),
+}
+"""The suite's stated perturbations (``npprl.evaluation.suites``): factor on the default."""
+
+
 def test_robustness_suite_perturbs_within_the_stated_ranges() -> None:
     plan = suites.episodes("robustness", 200, seed=0)
     base = PlantParams()
-    p = np.array(
-        [
-            [
-                o["plant_params"][k]
-                for k in ("rcp_heat_w", "decay_heat_w", "rhr_ua_w_per_k", "spray_max_kg_s")
-            ]
-            for o in plan.options
-        ]
-    )
-    ratio = p / np.array(
-        [base.rcp_heat_w, base.decay_heat_w, base.rhr_ua_w_per_k, base.spray_max_kg_s]
-    )
-    assert ratio[:, 0].min() >= 0.8 and ratio[:, 0].max() <= 1.2
-    assert ratio[:, 1].min() >= 0.5 and ratio[:, 1].max() <= 2.0
-    assert ratio[:, 2].min() >= 0.8 and ratio[:, 3].max() <= 1.2
-    assert plan.sensor_sigma is not None
+    assert all(set(o["plant_params"]) == set(ROBUSTNESS_RANGES) for o in plan.options)
+    for name, (lo, hi) in ROBUSTNESS_RANGES.items():
+        factor = np.array([o["plant_params"][name] for o in plan.options]) / getattr(base, name)
+        assert lo <= factor.min() and factor.max() <= hi, name
+        margin = 0.1 * (hi - lo)  # and 200 draws reach near both ends
+        assert factor.min() < lo + margin and factor.max() > hi - margin, name
     again = suites.episodes("robustness", 200, seed=0)
     assert again.options == plan.options
     with pytest.raises(ValueError, match="unknown suite"):
         suites.episodes("nowhere", 1, 0)
 
 
+def test_only_the_robustness_suite_carries_sensor_noise() -> None:
+    """The stated 1 sigma (P 0.2 kg/cm², V 0.5%, T 0.5 °C). That ``evaluate`` applies it,
+    and at that sigma, is test_noise_applied's."""
+    for suite in suites.SUITES:
+        sigma = suites.episodes(suite, 1, seed=0).sensor_sigma
+        if suite == suites.ROBUSTNESS:
+            np.testing.assert_array_equal(sigma, [0.2, 0.5, 0.5])
+        else:
+            assert sigma is None, suite
+
+
 def test_noisy_sensors_fool_the_controller_not_the_plant() -> None:
-    seen: list[np.ndarray] = []
+    """A scripted controller's actions reach the plant unchanged through NoisySensors, and
+    the plant answers them exactly as without: only what the controller sees is noisy."""
+    script = np.random.default_rng(1).uniform(-1, 1, (8, 5)).astype(np.float32)
 
-    def spy(obs: dict[str, np.ndarray]) -> np.ndarray:
-        seen.append(obs["achieved_goal"].copy())
-        return np.zeros((len(obs["achieved_goal"]), 5), dtype=np.float32)
+    def scripted(seen: list[np.ndarray]) -> suites.Controller:
+        def act(obs: dict[str, np.ndarray]) -> np.ndarray:
+            seen.append(mdp.denormalize_goal(obs["achieved_goal"][0]))
+            return script[len(seen) - 1][None, :]
 
-    noisy = suites.NoisySensors(spy, suites.SENSOR_SIGMA, seed=0)
-    clean_eps = run_episodes(lambda o: np.zeros((1, 5), np.float32), [3], max_steps=5)
-    noisy_eps = run_episodes(noisy, [3], max_steps=5)
-    assert clean_eps[0].final_info["pressure_kgcm2"] == noisy_eps[0].final_info["pressure_kgcm2"]
-    truth = (np.array([noisy_eps[0].final_info["pressure_kgcm2"]]) - 27.5) / 7.5
-    assert abs(seen[-1][0, 0] - truth[0]) > 1e-6
+        return act
+
+    truth: list[np.ndarray] = []
+    measured: list[np.ndarray] = []
+    (clean,) = run_episodes(scripted(truth), [3], max_steps=8, record=True)
+    noisy_controller = suites.NoisySensors(scripted(measured), suites.SENSOR_SIGMA, seed=0)
+    (noisy,) = run_episodes(noisy_controller, [3], max_steps=8, record=True)
+    assert clean.record is not None and noisy.record is not None
+    assert clean.record.tobytes() == noisy.record.tobytes()  # the plant saw the same actions
+    # ... and did what they said: heater, RHR Hx and spray at (a + 1) / 2 through each minute
+    direct = [TRACE_COLUMNS.index(name) for name in ("heater", "rhr_hx_discharge", "spray")]
+    for k, action in enumerate(script):
+        minute = noisy.record[1 + 60 * k : 61 + 60 * k, direct]
+        np.testing.assert_allclose(minute, np.tile((action[2:] + 1.0) / 2.0, (60, 1)), rtol=1e-6)
+    error = np.array(measured) - np.array(truth)
+    assert error.shape == (8, 3)
+    assert np.all(error != 0.0) and np.all(np.abs(error) < 5.0 * suites.SENSOR_SIGMA)
 
 
 def test_plots_are_written_and_not_blank(tmp_path: Path) -> None:
