@@ -25,7 +25,7 @@ def _ten_minutes(substeps: int) -> tuple[np.ndarray, ...]:
 
 
 @pytest.mark.parametrize("fine", [2, 4])
-def test_halving_the_step_changes_ten_minutes_by_under_one_percent(fine: int) -> None:
+def test_halving_the_step_changes_ten_minutes_by_under_a_tenth_of_a_percent(fine: int) -> None:
     """Every paper snapshot, every extreme device setting (all 32 corners)."""
     coarse = _ten_minutes(fine // 2)
     refined = _ten_minutes(fine)
@@ -33,8 +33,7 @@ def test_halving_the_step_changes_ten_minutes_by_under_one_percent(fine: int) ->
     ok = coarse[3]
     assert ok.sum() >= 0.8 * ok.size
     for a, b in zip(coarse[:3], refined[:3], strict=True):
-        assert np.max(np.abs(a[ok] / b[ok] - 1.0)) < 0.01
-        assert np.max(np.abs(a[ok] / b[ok] - 1.0)) < 1e-3  # what it achieves in fact
+        assert np.max(np.abs(a[ok] / b[ok] - 1.0)) < 1e-3
 
 
 def test_state_at_reset_is_exactly_the_requested_one() -> None:

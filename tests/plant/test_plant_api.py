@@ -210,19 +210,21 @@ def test_settle_reports_infeasible_states() -> None:
 
 
 def test_heatup_rate_over_the_last_hour() -> None:
+    """Read each minute through the public API for 2.5 h: within the first hour the rate is
+    the rise since reset per hour elapsed, after it the rise over the last 60 minutes."""
     plant = Plant(1, params=TABLE_PARAMS)
     plant.reset(level_pct=30.0, pressure_kgcm2=26.0, temperature_c=80.0)
     assert plant.heatup_rate_c_per_h[0] == 0.0
+    assert plant.temperature_rise_last_hour_c[0] == 0.0
     dev = [0.5, 0.5, 0.5, 0.0, 0.5]
-    plant.step(dev, seconds=1800)
-    first_half = plant.temperature_c[0] - 80.0
-    assert plant.heatup_rate_c_per_h[0] == pytest.approx(2.0 * first_half, rel=1e-9)
-    for _ in range(90):
+    temperature = [80.0]  # by minute
+    for minute in range(1, 151):
         plant.step(dev, seconds=60)
-    t_hour_ago = plant.get_state().history[0, (plant.get_state().history_count[0] - 61) % 61]
-    assert plant.heatup_rate_c_per_h[0] == pytest.approx(
-        plant.temperature_c[0] - t_hour_ago, rel=1e-9
-    )
+        temperature.append(plant.temperature_c[0])
+        rise = temperature[minute] - temperature[max(minute - 60, 0)]
+        assert plant.temperature_rise_last_hour_c[0] == pytest.approx(rise, rel=1e-9), minute
+        rate = rise / (min(minute, 60) / 60.0)
+        assert plant.heatup_rate_c_per_h[0] == pytest.approx(rate, rel=1e-9), minute
     assert 20.0 < plant.heatup_rate_c_per_h[0] < 55.0
 
 
