@@ -45,10 +45,14 @@ def test_server_survives_a_burst_of_malformed_requests(live_server: str) -> None
             )
             assert 400 <= response.status_code < 500, (path, response.status_code)
         assert time.time() - started < 60
-        time.sleep(1.0)
-        state = http.get("/api/state")
-        assert state.status_code == 200
-        assert state.json()["time_s"] > before  # still running
+        deadline = time.monotonic() + 30
+        while True:  # still running: plant time moves on
+            state = http.get("/api/state")
+            assert state.status_code == 200
+            if state.json()["time_s"] > before or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        assert state.json()["time_s"] > before, "plant time stood still for 30 s"
 
 
 def test_browser_drives_the_console(live_server: str, tmp_path: Path) -> None:
