@@ -15,6 +15,19 @@ from npprl.envs.core import HeatupConfig, HeatupCore
 from npprl.plant import DEVICES, PlantParams
 
 
+def refuse_render_mode(render_mode: object) -> None:
+    """Gymnasium's way for an environment that does not render: ``render_modes`` is empty
+    and ``render_mode`` stays None. Any other mode is refused with a TypeError, as for an
+    argument the environment does not have: the error on which SB3's ``make_vec_env``, which
+    asks for "rgb_array" by default, retries without one."""
+    if render_mode is not None:
+        raise TypeError(
+            f"render_mode = {render_mode!r}: this environment does not render "
+            "(metadata['render_modes'] is empty; the operator console shows the plant); "
+            "pass no render_mode, or None"
+        )
+
+
 def observation_space(config: HeatupConfig) -> spaces.Dict:
     low, high = mdp.FEATURE_LOW, mdp.FEATURE_HIGH
     if config.observe_devices:
@@ -105,6 +118,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     ``plant_params``: a ``PlantParams`` or a mapping of its fields;
     ``heatup_rate_limit_c_per_h``: end the episode in the violation ``heatup_rate`` when the
     RCS temperature rises more than this in any one hour (default None: off, as in the paper).
+    The environment does not render (``metadata["render_modes"]`` is empty, see the operator
+    console): ``render_mode`` may only be None, another mode raises a TypeError.
 
     ``reset(options=...)``: ``initial_condition`` ("paper-90" | "paper-50" | "paper-30" |
     {pressure_kgcm2, level_pct, temperature_c, devices?, steady?}), ``target``
@@ -126,14 +141,10 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         observe_devices: bool = False,
         target_ranges: dict[str, tuple[float, float]] | None = None,
         plant_params: PlantParams | dict[str, Any] | None = None,
-        render_mode: str | None = None,
+        render_mode: None = None,
         heatup_rate_limit_c_per_h: float | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(
-                f"render_mode {render_mode!r}: this environment does not render "
-                "(see the operator console)"
-            )
+        refuse_render_mode(render_mode)
         self.render_mode = render_mode
         self.config = make_config(
             observe_devices,

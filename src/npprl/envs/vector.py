@@ -29,7 +29,12 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
-from npprl.envs.heatup import ACTION_SPACE, make_config, observation_space
+from npprl.envs.heatup import (
+    ACTION_SPACE,
+    make_config,
+    observation_space,
+    refuse_render_mode,
+)
 from npprl.plant import PlantParams
 from npprl.protocol import EPISODE_STEPS
 
@@ -115,11 +120,10 @@ class HeatupVectorEnv(
         observe_devices: bool = False,
         target_ranges: dict[str, tuple[float, float]] | None = None,
         plant_params: PlantParams | dict[str, Any] | None = None,
-        render_mode: str | None = None,
+        render_mode: None = None,
         heatup_rate_limit_c_per_h: float | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r}: this environment does not render")
+        refuse_render_mode(render_mode)
         self.render_mode = render_mode
         self._batch = _Batch(
             num_envs,
