@@ -17,6 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from npprl.envs import compute_reward
 from npprl.envs.heatup import HeatupEnv
 from npprl.envs.vector import HeatupVectorEnv
+from npprl.protocol import DECISION_S, EPISODE_STEPS
 from npprl.registration import ENV_ID, LEGACY_ENV_ID
 
 NO_RGB_ARRAY = r"render_mode='rgb_array' that is not in the possible render_modes \(\[\]\)"
@@ -52,7 +53,7 @@ def test_gym_make_runs_a_whole_episode(env_id: str) -> None:
         _, _, terminated, truncated, info = env.step(hold)
         steps += 1
     assert truncated and not terminated  # by the registration's TimeLimit
-    assert steps == 360 and info["time_s"] == 21_600.0
+    assert steps == EPISODE_STEPS and info["time_s"] == EPISODE_STEPS * DECISION_S
 
 
 def test_gym_make_refuses_a_render_mode_the_env_lacks() -> None:

@@ -9,7 +9,7 @@ import pytest
 from npprl.baselines.pi import PIController
 from npprl.envs import mdp
 from npprl.envs.core import TRACE_COLUMNS
-from npprl.envs.rollout import run_episodes
+from npprl.envs.rollout import Controller, run_episodes
 from npprl.evaluation import plots, suites
 from npprl.evaluation.report import write_report
 from npprl.plant import PlantParams
@@ -61,7 +61,7 @@ def test_noisy_sensors_fool_the_controller_not_the_plant() -> None:
     the plant answers them exactly as without: only what the controller sees is noisy."""
     script = np.random.default_rng(1).uniform(-1, 1, (8, 5)).astype(np.float32)
 
-    def scripted(seen: list[np.ndarray]) -> suites.Controller:
+    def scripted(seen: list[np.ndarray]) -> Controller:
         def act(obs: dict[str, np.ndarray]) -> np.ndarray:
             seen.append(mdp.denormalize_goal(obs["achieved_goal"][0]))
             return script[len(seen) - 1][None, :]
