@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -149,3 +150,24 @@ def test_never_nan_or_inf_for_six_hours_at_every_snapshot(
     assert np.all((plant.pressure_kgcm2 >= 1.0) & (plant.pressure_kgcm2 <= 100.0))
     assert np.all((plant.level_pct > 0.0) & (plant.level_pct < 100.0))
     assert np.all(plant.time_s[plant.valid] == 21_600)
+
+
+def test_a_cache_compiled_from_other_sources_is_dropped(tmp_path: Path) -> None:
+    """Numba checks only kernel.py's timestamp; the kernel also compiles params.py's column
+    numbers and water.py's functions in, so a digest of the three guards the cache."""
+    from npprl.plant.kernel import drop_stale_cache
+
+    names = ["kernel._substep-214.py311.1.nbc", "kernel.advance-390.py311.nbi"]
+    other = tmp_path / "report.x-1.py311.nbi"  # not the kernel's: never touched
+    for name in [*names, "water.lookup-93.py311.nbi"]:
+        (tmp_path / name).write_bytes(b"stale")
+    other.write_bytes(b"keep")
+    assert drop_stale_cache(tmp_path)  # no digest yet: a cache of unknown sources
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [other.name, "npprl-kernel-sources.sha256"]
+    )
+    (tmp_path / names[0]).write_bytes(b"fresh")  # compiled from these sources
+    assert not drop_stale_cache(tmp_path)
+    assert (tmp_path / names[0]).read_bytes() == b"fresh"
+    (tmp_path / "npprl-kernel-sources.sha256").write_text("0" * 64)  # sources changed
+    assert drop_stale_cache(tmp_path) and not (tmp_path / names[0]).exists()

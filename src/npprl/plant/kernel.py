@@ -27,7 +27,11 @@ Scheme of one sub-step of length dt, all flows from the state at its start (pres
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -48,6 +52,38 @@ from npprl.plant.water import (
     pressure_from_vg,
     saturation_at,
 )
+
+_SOURCES = ("kernel.py", "water.py", "params.py")
+_STAMP = "npprl-kernel-sources.sha256"
+
+
+def drop_stale_cache(directory: Path | None = None) -> bool:
+    """Numba judges a cached kernel by its own source file's timestamp, but the kernel also
+    compiles in params.py's column numbers and water.py's inlined functions: after a change
+    to either, the cache would run the old code without a word. Keep a digest of the three
+    sources next to the cache and, when it differs, delete the cache files numba wrote for
+    this package's kernel and water modules (nothing else). True if any were deleted."""
+    here = Path(__file__).parent
+    cache = directory or here / "__pycache__"
+    digest = hashlib.sha256(b"".join((here / f).read_bytes() for f in _SOURCES)).hexdigest()
+    stamp = cache / _STAMP
+    with contextlib.suppress(OSError):
+        if stamp.read_text() == digest:
+            return False
+    dropped = False
+    for path in [*cache.glob("kernel.*.nb[ic]"), *cache.glob("water.*.nb[ic]")]:
+        with contextlib.suppress(OSError):
+            path.unlink()
+            dropped = True
+    with contextlib.suppress(OSError):
+        cache.mkdir(exist_ok=True)
+        tmp = cache / f"{_STAMP}.{os.getpid()}.tmp"
+        tmp.write_text(digest)
+        tmp.replace(stamp)
+    return dropped
+
+
+drop_stale_cache()
 
 # State columns.
 (
