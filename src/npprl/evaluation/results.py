@@ -124,7 +124,8 @@ def main(argv: list[str] | None = None) -> None:
             continue
         for suite in args.suites or suites.SUITES:
             r = evaluate(spec, suite, args.episodes, SEED)
-            results.setdefault(label, {})[suite] = r["metrics"]
+            failed = [e["seed"] for e in r["episodes"] if not e["success"]]
+            results.setdefault(label, {})[suite] = {**r["metrics"], "failed_seeds": failed}
             print(
                 f"{label:>16} {suite:>13}: success {r['metrics']['success_rate']:.0%} "
                 f"violations {r['metrics']['violation_rate']:.0%}",
