@@ -48,3 +48,17 @@ def test_packages_import_only_lower_layers() -> None:
     assert set(found) <= set(rank), f"a package with no layer: {set(found) - set(rank)}"
     upward = sorted(f"{a} -> {b}" for a, deps in found.items() for b in deps if rank[b] >= rank[a])
     assert not upward, f"imports against the layers: {upward}"
+
+
+def test_the_environment_package_does_not_need_stable_baselines3() -> None:
+    """npprl.envs is a Gymnasium environment; the SB3 adapter lives in npprl.agents."""
+    found = []
+    for path in (ROOT / "envs").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            found += [f"{path.name}: {n}" for n in names if n.split(".")[0] == "stable_baselines3"]
+    assert not found

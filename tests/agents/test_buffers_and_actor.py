@@ -8,11 +8,11 @@ import pytest
 from npprl.agents import FAST, ActorPolicy
 from npprl.agents.buffers import PAPER_HER_OFFSET, PaperHerReplayBuffer
 from npprl.agents.training import build_model
-from npprl.envs.vector import HeatupVecEnv
+from npprl.agents.vec_env import SB3HeatupVecEnv
 
 
 def test_paper_her_relabels_5_percent_with_the_goal_3_steps_ahead() -> None:
-    env = HeatupVecEnv(num_envs=1, max_episode_steps=20)
+    env = SB3HeatupVecEnv(num_envs=1, max_episode_steps=20)
     buffer = PaperHerReplayBuffer(
         200, env.observation_space, env.action_space, env=env, n_sampled_goal=1
     )
@@ -42,14 +42,14 @@ def test_paper_her_relabels_5_percent_with_the_goal_3_steps_ahead() -> None:
 
 
 def _model() -> object:
-    env = HeatupVecEnv(num_envs=2, observe_devices=True)
+    env = SB3HeatupVecEnv(num_envs=2, observe_devices=True)
     return build_model(FAST.replace(n_envs=2, learning_starts=800, buffer_size=2000), env, 0, None)
 
 
 def test_exported_actor_acts_as_the_sb3_policy(tmp_path: Path) -> None:
     model = _model()
     actor = ActorPolicy.from_sb3(model, {"observe_devices": True, "seed": 0})
-    env = HeatupVecEnv(num_envs=3, observe_devices=True)
+    env = SB3HeatupVecEnv(num_envs=3, observe_devices=True)
     obs = env.reset()
     sb3_action, _ = model.predict(obs, deterministic=True)  # type: ignore[attr-defined]
     ours, _ = actor.predict(obs)
@@ -67,6 +67,6 @@ def test_exported_actor_acts_as_the_sb3_policy(tmp_path: Path) -> None:
 def test_actor_refuses_the_wrong_observation() -> None:
     model = _model()
     actor = ActorPolicy.from_sb3(model, {"observe_devices": True})
-    obs = HeatupVecEnv(num_envs=1, observe_devices=False).reset()
+    obs = SB3HeatupVecEnv(num_envs=1, observe_devices=False).reset()
     with pytest.raises(ValueError, match="observe_devices=True"):
         actor.predict(obs)

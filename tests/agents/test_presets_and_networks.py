@@ -11,8 +11,8 @@ from npprl.agents import FAST, PAPER, TrainPreset
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelCritic
 from npprl.agents.presets import get
 from npprl.agents.training import _config_toml, build_model
+from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs import normalize_goal
-from npprl.envs.vector import HeatupVecEnv
 
 
 def test_paper_preset_is_the_authors_code() -> None:
@@ -51,7 +51,7 @@ def test_bad_presets_are_refused(change: dict, message: str) -> None:
 
 
 def test_two_channel_critic_has_the_papers_layer_sizes() -> None:
-    env = HeatupVecEnv(num_envs=1)
+    env = SB3HeatupVecEnv(num_envs=1)
     model = build_model(
         PAPER.replace(n_envs=1, learning_starts=400, buffer_size=1000), env, 0, None
     )
@@ -83,7 +83,7 @@ def test_two_channel_critic_has_the_papers_layer_sizes() -> None:
 
 
 def test_deviation_features_are_in_tolerance_units() -> None:
-    env = HeatupVecEnv(num_envs=1)
+    env = SB3HeatupVecEnv(num_envs=1)
     extractor = GoalDeviationExtractor(env.observation_space)
     achieved = normalize_goal([26.0, 50.0, 120.0])
     desired = normalize_goal([27.0, 46.0, 129.0])  # +1 band, -2 bands, +3 bands

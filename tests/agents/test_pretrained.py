@@ -7,8 +7,8 @@ import torch as th
 
 from npprl.agents import load_pretrained
 from npprl.agents.pretrained import pretrained_card, pretrained_dir
+from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs.rollout import run_episodes, summarize
-from npprl.envs.vector import HeatupVecEnv
 
 SEEDS = [30_000_000 + k for k in range(12)]
 
@@ -30,7 +30,7 @@ def test_card_says_how_it_was_made() -> None:
 
 def test_predict_single_and_batched() -> None:
     agent = load_pretrained()
-    env = HeatupVecEnv(num_envs=3, observe_devices=agent.observe_devices)
+    env = SB3HeatupVecEnv(num_envs=3, observe_devices=agent.observe_devices)
     obs = env.reset()
     batched, _ = agent.predict(obs, deterministic=True)
     single, _ = agent.predict({k: v[1] for k, v in obs.items()}, deterministic=True)

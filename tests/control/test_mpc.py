@@ -50,12 +50,12 @@ def test_meets_a_simple_target_inside_its_bands() -> None:
 def test_prediction_is_what_happens_on_the_nominal_plant() -> None:
     env = HeatupVectorEnv(2)
     for i, ic in enumerate(("paper-50", "paper-30")):
-        env._batch.reset_env(i, 10 + i, {"initial_condition": ic})
+        env.batch.reset_env(i, 10 + i, {"initial_condition": ic})
     core = env.core
     mpc = MPCController()
     mpc.bind(core)
     for _ in range(mpc.settings.replan_s // 60):
-        env._batch.step(mpc(core.observation()))
+        env.batch.step(mpc(core.observation()))
     # bit for bit: the float32 action round trip and the inner loops are in the prediction
     np.testing.assert_array_equal(core.plant.temperature_c, mpc.expected_t)
     mpc(core.observation())  # the next replanning: no prediction error, no heat estimate
@@ -77,7 +77,7 @@ def test_heat_estimate_follows_a_plant_hotter_than_the_model() -> None:
 def test_plans_only_for_running_episodes_and_needs_a_plant() -> None:
     env = HeatupVectorEnv(3)
     for i in range(3):
-        env._batch.reset_env(i, i, None)
+        env.batch.reset_env(i, i, None)
     mpc = MPCController()
     assert isinstance(mpc, PlantBound)
     with pytest.raises(RuntimeError, match="not bound"):

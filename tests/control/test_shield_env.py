@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.control.shield_env import ShieldedVecEnv, ShieldWrapper
 from npprl.envs.heatup import HeatupEnv
-from npprl.envs.vector import HeatupVecEnv
 
 DRIVE = np.array([1.0, -1.0, 1.0, -1.0, -1.0], dtype=np.float32)  # at level and PT high
 
@@ -28,7 +28,7 @@ def test_gym_wrapper_reports_the_executed_action() -> None:
 
 
 def test_vec_wrapper_reports_the_executed_action() -> None:
-    venv = ShieldedVecEnv(HeatupVecEnv(num_envs=2))
+    venv = ShieldedVecEnv(SB3HeatupVecEnv(num_envs=2))
     venv.seed(0)
     venv.reset()
     for _ in range(20):
@@ -50,7 +50,7 @@ def test_sac_stores_the_executed_action() -> None:
             assert self._executed is not None
             self.ran.append(self._executed.copy())
 
-    venv = Logged(HeatupVecEnv(num_envs=1))
+    venv = Logged(SB3HeatupVecEnv(num_envs=1))
     model = ExecutedActionSAC(
         "MultiInputPolicy", venv, learning_starts=100, buffer_size=100, seed=0
     )

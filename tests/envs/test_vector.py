@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from stable_baselines3 import SAC, HerReplayBuffer
 
-from npprl.envs.vector import HeatupVecEnv, HeatupVectorEnv
+from npprl.agents.vec_env import SB3HeatupVecEnv
+from npprl.envs.vector import HeatupVectorEnv
 from tests.envs.helpers import make
 
 N = 4
@@ -39,7 +40,7 @@ def _single_runs(actions: np.ndarray, max_steps: int) -> list[list[tuple]]:
 def test_make_vec_uses_the_batched_entry_point() -> None:
     envs = gym.make_vec("npprl/Heatup-v1", num_envs=N, vectorization_mode="vector_entry_point")
     assert isinstance(envs.unwrapped, HeatupVectorEnv)
-    assert envs.unwrapped._batch.max_episode_steps == 360
+    assert envs.unwrapped.batch.max_episode_steps == 360
     obs, info = envs.reset(seed=0)
     assert obs["observation"].shape == (N, 8) and obs["desired_goal"].shape == (N, 3)
     assert info["target"]["pressure_kgcm2"].shape == (N,) and info["_target"].all()
@@ -67,7 +68,7 @@ def test_batched_equals_single_with_the_same_seeds() -> None:
 
 
 def test_sb3_vecenv_terminal_observation_and_truncation() -> None:
-    venv = HeatupVecEnv(num_envs=N, max_episode_steps=25)
+    venv = SB3HeatupVecEnv(num_envs=N, max_episode_steps=25)
     venv.seed(SEED)
     obs = venv.reset()
     rng = np.random.default_rng(0)
@@ -95,7 +96,7 @@ def test_sb3_vecenv_terminal_observation_and_truncation() -> None:
 
 
 def test_sb3_vecenv_compute_reward_and_set_target() -> None:
-    venv = HeatupVecEnv(num_envs=2)
+    venv = SB3HeatupVecEnv(num_envs=2)
     obs = venv.reset()
     r = venv.env_method(
         "compute_reward", obs["achieved_goal"], obs["desired_goal"], [{}] * 2, indices=[0]
@@ -111,7 +112,7 @@ def test_sb3_vecenv_compute_reward_and_set_target() -> None:
 
 def test_sb3_her_trains_on_the_batched_env() -> None:
     """The contract HER relies on: a few hundred steps of SAC + HerReplayBuffer run."""
-    venv = HeatupVecEnv(num_envs=2, max_episode_steps=20)
+    venv = SB3HeatupVecEnv(num_envs=2, max_episode_steps=20)
     model = SAC(
         "MultiInputPolicy",
         venv,

@@ -33,9 +33,9 @@ from npprl.agents.actor import ActorPolicy
 from npprl.agents.buffers import PaperHerReplayBuffer
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
+from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs import mdp
 from npprl.envs.rollout import run_episodes, summarize
-from npprl.envs.vector import HeatupVecEnv
 from npprl.protocol import TEST_SEED, VALIDATION_SEED
 
 CHECKPOINT_EVERY_S = 600.0
@@ -445,7 +445,7 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         if not run.last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {run.last}")
     run.checkpoints.mkdir(parents=True, exist_ok=True)
-    env = HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
+    env = SB3HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
     env.seed(seed)
     state = RunState()
     if resume:

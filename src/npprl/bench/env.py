@@ -19,8 +19,8 @@ import gymnasium as gym
 import numpy as np
 
 import npprl  # noqa: F401  (registers the environment)
+from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs.core import AGENT_STEP_S
-from npprl.envs.vector import HeatupVecEnv
 
 
 def single(steps: int, repeat: int) -> float:
@@ -47,7 +47,7 @@ def batched(kind: str, n: int, steps: int, repeat: int) -> float:
     if kind == "gymnasium":
         env = gym.make_vec("npprl/Heatup-v1", num_envs=n, vectorization_mode="vector_entry_point")
     else:
-        env = HeatupVecEnv(num_envs=n)
+        env = SB3HeatupVecEnv(num_envs=n)
     best = 0.0
     for r in range(repeat + 1):
         if kind == "gymnasium":
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     for n in args.sizes:
         for kind in ("gymnasium", "sb3"):
             rate = batched(kind, n, max(args.steps // max(n // 8, 1), 60), args.repeat)
-            name = "make_vec (gymnasium)" if kind == "gymnasium" else "HeatupVecEnv (SB3)"
+            name = "make_vec (gymnasium)" if kind == "gymnasium" else "SB3HeatupVecEnv (SB3)"
             print(f"{name:>22} {n:>5} {rate:>14,.0f} {rate * AGENT_STEP_S:>12,.0f}")
 
 

@@ -20,7 +20,7 @@ import torch as th
 
 from npprl.agents import presets
 from npprl.agents.training import build_model
-from npprl.envs.vector import HeatupVecEnv
+from npprl.agents.vec_env import SB3HeatupVecEnv
 
 PHASES = {
     "env step (plant + MDP)": ("npprl/envs/", "npprl/plant/"),
@@ -32,7 +32,7 @@ PHASES = {
 
 def measure(name: str, updates: int) -> dict[str, float]:
     preset = presets.get(name)
-    env = HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
+    env = SB3HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
     env.seed(0)
     model = build_model(
         preset.replace(buffer_size=max(preset.learning_starts * 4, 50_000)), env, 0, None

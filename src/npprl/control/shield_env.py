@@ -1,5 +1,5 @@
 """The shield in the training loop: a Gymnasium wrapper for ``npprl/Heatup-v0`` and a
-Stable-Baselines3 ``VecEnvWrapper`` for ``HeatupVecEnv``.
+Stable-Baselines3 ``VecEnvWrapper`` for ``SB3HeatupVecEnv``.
 
 Both pass each action through a ``Shield`` before the plant sees it and put the action that
 ran in ``info["executed_action"]`` (with ``info["shield_intervened"]`` and, when it
@@ -59,7 +59,7 @@ class ShieldWrapper(
 
 
 class ShieldedVecEnv(VecEnvWrapper):
-    """A ``HeatupVecEnv`` with every action shielded; ``infos[i]["executed_action"]``."""
+    """A ``SB3HeatupVecEnv`` with every action shielded; ``infos[i]["executed_action"]``."""
 
     def __init__(self, venv: VecEnv, shield: Shield | None = None) -> None:
         super().__init__(venv)

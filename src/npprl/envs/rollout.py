@@ -105,7 +105,7 @@ def run_episodes(
         plant_params=plant_params,
         heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
     )
-    batch = env._batch
+    batch = env.batch
     for i, (seed, opt) in enumerate(zip(seeds, options, strict=True)):
         batch.reset_env(i, int(seed), dict(opt) if opt else None)
     core = batch.core

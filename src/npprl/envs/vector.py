@@ -2,10 +2,11 @@
 
 * ``HeatupVectorEnv``: a Gymnasium ``VectorEnv`` (``gymnasium.make_vec("npprl/Heatup-v1",
   num_envs=N, vectorization_mode="vector_entry_point")``), next-step autoreset.
-* ``HeatupVecEnv``: a Stable-Baselines3 ``VecEnv`` (same-step autoreset, with
-  ``terminal_observation`` and ``TimeLimit.truncated`` in the infos).
+* ``HeatupBatch``: what it is made of, and what any other vector flavour builds on (the
+  Stable-Baselines3 ``VecEnv`` of ``npprl.agents.vec_env``, ``npprl.envs.rollout``): the
+  core, seeding and episode counters.
 
-Both keep one random generator per sub-environment: sub-environment i of a batch reset with
+Each keeps one random generator per sub-environment: sub-environment i of a batch reset with
 seed s runs exactly the episodes of ``gymnasium.make("npprl/Heatup-v1")`` reset with s + i.
 """
 
@@ -14,18 +15,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
-from stable_baselines3.common.vec_env.base_vec_env import (
-    VecEnv,
-    VecEnvIndices,
-    VecEnvObs,
-    VecEnvStepReturn,
-)
 
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
@@ -57,8 +51,12 @@ def _stack(infos: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-class _Batch:
-    """What both vector flavours share: the core, seeding and episode counters."""
+class HeatupBatch:
+    """N heat-up episodes in one batched plant, below any vector API: the core
+    (``HeatupCore``: plants, targets, observations), one seeded generator per
+    sub-environment and the step counters behind truncation. ``reset_env`` starts episode i
+    (a seed reseeds it; None continues its generator); ``step`` returns (reward,
+    terminated, truncated)."""
 
     def __init__(
         self,
@@ -125,7 +123,7 @@ class HeatupVectorEnv(
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
-        self._batch = _Batch(
+        self._batch = HeatupBatch(
             num_envs,
             max_episode_steps,
             observe_devices,
@@ -139,6 +137,11 @@ class HeatupVectorEnv(
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
+
+    @property
+    def batch(self) -> HeatupBatch:
+        """The batch under this environment (for batched rollouts and planners)."""
+        return self._batch
 
     @property
     def core(self) -> HeatupCore:
@@ -197,98 +200,3 @@ def _seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
     if len(seeds) != n:
         raise ValueError(f"{len(seeds)} seeds for {n} environments")
     return seeds
-
-
-class HeatupVecEnv(VecEnv):
-    """N heat-up environments in one batched plant, as a Stable-Baselines3 VecEnv."""
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        max_episode_steps: int | None = None,
-        observe_devices: bool = False,
-        target_ranges: dict[str, tuple[float, float]] | None = None,
-        plant_params: PlantParams | dict[str, Any] | None = None,
-        heatup_rate_limit_c_per_h: float | None = None,
-    ) -> None:
-        self._batch = _Batch(
-            num_envs,
-            max_episode_steps,
-            observe_devices,
-            target_ranges,
-            plant_params,
-            heatup_rate_limit_c_per_h,
-        )
-        self.render_mode = None
-        self._actions: NDArray[np.float64] | None = None
-        super().__init__(num_envs, observation_space(self._batch.config), ACTION_SPACE)
-
-    @property
-    def core(self) -> HeatupCore:
-        return self._batch.core
-
-    def reset(self) -> VecEnvObs:
-        for i in range(self.num_envs):
-            self._batch.reset_env(i, self._seeds[i], self._options[i] or None)
-        self._reset_seeds()
-        self._reset_options()
-        obs = self.core.observation()
-        self.reset_infos = self.core.infos()
-        return obs
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-
-    def step_wait(self) -> VecEnvStepReturn:
-        if self._actions is None:
-            raise RuntimeError("step_wait() without step_async()")
-        reward, terminated, truncated = self._batch.step(self._actions)
-        self._actions = None
-        obs = self.core.observation()
-        infos = self.core.infos()
-        done = terminated | truncated
-        for i in np.flatnonzero(done):
-            infos[i]["terminal_observation"] = {k: v[i].copy() for k, v in obs.items()}
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
-            self._batch.reset_env(int(i), None, None)
-        if done.any():
-            obs = self.core.observation()
-        return obs, reward.astype(np.float32), done, infos
-
-    def close(self) -> None:
-        return None
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        if attr_name == "render_mode":
-            return [None for _ in self._get_indices(indices)]
-        value = getattr(self._batch.config, attr_name)
-        return [value for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(f"{type(self).__name__} has no settable attribute {attr_name!r}")
-
-    def env_method(
-        self,
-        method_name: str,
-        *method_args: Any,
-        indices: VecEnvIndices = None,
-        **method_kwargs: Any,
-    ) -> list[Any]:
-        out: list[Any] = []
-        for i in self._get_indices(indices):
-            if method_name == "compute_reward":
-                out.append(mdp.compute_reward(*method_args, **method_kwargs))
-            elif method_name == "set_target":
-                self.core.set_target(i, *method_args, **method_kwargs)
-                out.append(None)
-            else:
-                raise AttributeError(
-                    f"{type(self).__name__} sub-environments have no method "
-                    f"{method_name!r} (compute_reward, set_target)"
-                )
-        return out
-
-    def env_is_wrapped(
-        self, wrapper_class: type[gym.Wrapper[Any, Any, Any, Any]], indices: VecEnvIndices = None
-    ) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
