@@ -128,7 +128,12 @@ def test_heatup_rise_follows_the_environments_definition() -> None:
 
 
 def test_config_is_checked() -> None:
-    with pytest.raises(ValueError, match="recovery_s"):
-        ShieldConfig(recovery_s=3600)
+    with pytest.raises(ValueError, match="recovery_s = 90 must be multiples"):
+        ShieldConfig(recovery_s=90)
+    with pytest.raises(ValueError, match=r"pt_margin_kgcm2 = -1.0: must be a finite number >= 0"):
+        ShieldConfig(pt_margin_kgcm2=-1.0)
+    with pytest.raises(ValueError, match=r"heatup_rate_limit_c_per_h = 0.0: must be > 0"):
+        ShieldConfig(heatup_rate_limit_c_per_h=0.0)
+    assert ShieldConfig(recovery_s=3600).recovery_s == 3600  # any horizon: clones carry history
     with pytest.raises(ValueError, match="blends"):
         ShieldConfig(blends=(0.0,))

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.baselines.pi import PIGains
 from npprl.control.lookahead import CostWeights, Limits, Lookahead, score
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
@@ -52,6 +53,10 @@ _PZR_J_PER_KGCM2 = 5e5 * 300.0
 _STEPS = np.concatenate([np.eye(N_VARS) * 0.3, np.eye(N_VARS) * -0.3, [[0.0, -2.0, 0.0]]])
 """Structured candidates of the first round, added to the warm start in every block: each
 variable 0.3 up and down, and full spray (the way out of a pressure rising too fast)."""
+
+
+_PI = PIGains()
+"""The tuned PI's gains: the MPC's inner loops use its proportional gains and margins."""
 
 
 @dataclass(frozen=True)
@@ -76,14 +81,14 @@ class MPCSettings:
     """Sampling spread of the first round (charging, pressure split, RHR Hx)."""
     min_std: float = 0.02
     """Floor of the spread in later rounds."""
-    letdown: float = 0.5
-    """Fixed letdown valve setpoint."""
-    pressure_gain: float = 0.3
+    letdown: float = _PI.letdown_bias
+    """Fixed letdown valve setpoint (the PI's)."""
+    pressure_gain: float = _PI.pressure_kp
     """Inner pressure loop: change of u per kg/cm² of error (the PI's proportional gain)."""
-    level_gain: float = 0.1
+    level_gain: float = _PI.level_kp
     """Inner level loop: change of the charging setpoint per % of error (the PI's)."""
-    pt_margin_kgcm2: float = 1.5
-    """The inner pressure loop's reference stays this far inside the PT curve."""
+    pt_margin_kgcm2: float = _PI.pt_margin_kgcm2
+    """The inner pressure loop's reference stays this far inside the PT curve (the PI's)."""
     pressure_deadzone_kgcm2: float = 0.3
     """The inner pressure loop ignores errors this small (inside it the planned bias holds;
     the band is ±1 kg/cm²), and acts on the excess beyond it."""

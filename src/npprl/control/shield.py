@@ -44,20 +44,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from npprl.baselines.pi import PIController, PIGains
-from npprl.control.lookahead import Limits, Lookahead, Prediction, with_models
+from npprl.control.lookahead import LIMITS, Limits, Lookahead, Prediction, with_models
 from npprl.envs import mdp
 from npprl.envs.rollout import Controller
 from npprl.plant import DEVICES, Plant, PlantParams, pt_bounds
 
-SHIELD_LIMITS: tuple[str, ...] = (
-    "level_low",
-    "level_high",
-    "pt_low",
-    "pt_high",
-    "heatup_rate",
-    "model_validity",
-)
-"""The limits the shield keeps, in the environment's order of precedence."""
+SHIELD_LIMITS: tuple[str, ...] = LIMITS
+"""The limits the shield keeps, in the environment's order of precedence (the engine's)."""
 QUANTITY_LIMITS: dict[str, tuple[str, ...]] = {
     "pressure": ("pt_low", "pt_high"),
     "level": ("level_low", "level_high"),
@@ -139,34 +132,27 @@ class ShieldConfig:
                 f"ShieldConfig: hold_s = {self.hold_s} and recovery_s = {self.recovery_s} "
                 f"must be multiples of sample_s = {self.sample_s}"
             )
-        if self.hold_s + self.recovery_s > 3600:
-            raise ValueError(
-                f"ShieldConfig: hold_s + recovery_s = {self.hold_s + self.recovery_s} s: at most "
-                "3600 s (the heat-up-rate check reads the live plant's hour of history)"
-            )
-        for name in ("level_margin_pct", "pt_margin_kgcm2", "heatup_rate_margin_c"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ValueError(f"ShieldConfig.{name} = {value}: must be a finite number >= 0")
+        try:
+            self.limits  # noqa: B018 (validates the margins and the heat-up-rate limit)
+        except ValueError as exc:
+            raise ValueError(f"ShieldConfig: {exc}") from None
         if not self.blends or any(not 0.0 < b <= 1.0 for b in self.blends):
             raise ValueError(f"ShieldConfig.blends = {self.blends}: need fractions in (0, 1]")
-        rate = self.heatup_rate_limit_c_per_h
-        if rate is not None and not (np.isfinite(rate) and rate > 0.0):
-            raise ValueError(f"ShieldConfig.heatup_rate_limit_c_per_h = {rate}: must be > 0")
+
+    @property
+    def limits(self) -> Limits:
+        """The limits and margins a candidate must keep, as the lookahead engine checks them."""
+        return Limits(
+            heatup_rate_limit_c_per_h=self.heatup_rate_limit_c_per_h,
+            level_margin_pct=self.level_margin_pct,
+            pt_margin_kgcm2=self.pt_margin_kgcm2,
+            heatup_rate_margin_c_per_h=self.heatup_rate_margin_c,
+        )
 
     @property
     def required(self) -> NDArray[np.float64]:
         """The margin each limit needs, in SHIELD_LIMITS order."""
-        return np.array(
-            [
-                self.level_margin_pct,
-                self.level_margin_pct,
-                self.pt_margin_kgcm2,
-                self.pt_margin_kgcm2,
-                self.heatup_rate_margin_c,
-                0.0,
-            ]
-        )
+        return self.limits.required
 
     def plant_models(self) -> list[PlantParams]:
         """The nominal plant first, then each of ``models``."""
