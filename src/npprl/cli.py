@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import sys
+from collections.abc import Callable
 from dataclasses import fields
 from pathlib import Path
 from typing import Any, Literal, NoReturn, get_args, get_origin, get_type_hints
@@ -43,34 +44,27 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: need an integer >= 1") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value}: need an integer >= 1")
-    return value
+def _checked(
+    convert: Callable[[str], Any], ok: Callable[[Any], bool], need: str
+) -> Callable[[str], Any]:
+    """An argparse type: ``convert`` the text, then require ``ok``; one-line errors that name
+    the value and what is needed."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r}: need {need}") from None
+        if not ok(value):
+            raise argparse.ArgumentTypeError(f"{value}: need {need}")
+        return value
+
+    return parse
 
 
-def _port(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: need a port number 1-65535") from None
-    if not 1 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"{value}: need a port number 1-65535")
-    return value
-
-
-def _minutes(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: need minutes > 0") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"{value}: need minutes > 0")
-    return value
+_positive = _checked(int, lambda v: v >= 1, "an integer >= 1")
+_port = _checked(int, lambda v: 1 <= v <= 65535, "a port number 1-65535")
+_minutes = _checked(float, lambda v: 0 < v < float("inf"), "minutes > 0")
 
 
 def _writable_file(path: Path, flag: str) -> None:
