@@ -40,6 +40,11 @@ bench: venv
 	$(PY) -m npprl.bench.train
 	$(PY) -m npprl.bench.control
 
+# Plant, env and training throughput of BEFORE (a commit) and this tree, side by side.
+BEFORE ?= HEAD~1
+bench-compare: venv
+	$(PY) -m npprl.bench.compare --before $(BEFORE)
+
 # The main job: train the fast preset from scratch, then evaluate the result on every suite.
 RUN ?= runs/fast-seed0
 TRAIN_ARGS ?=
