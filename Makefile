@@ -6,7 +6,7 @@ PYTHON ?= python3
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint format bench plant-report train evaluate clean
+.PHONY: venv test test-fast lint format bench bench-compare plant-report train evaluate clean
 
 venv: $(VENV)/.installed
 
