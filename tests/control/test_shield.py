@@ -10,10 +10,13 @@ import pytest
 from numpy.typing import NDArray
 
 from npprl.control.shield import (
+    ESCAPES,
     SHIELD_LIMITS,
+    Check,
     Shield,
     ShieldConfig,
     ShieldedController,
+    escape_actions,
     shield_for,
 )
 from npprl.envs.core import HeatupCore
@@ -137,3 +140,62 @@ def test_config_is_checked() -> None:
     assert ShieldConfig(recovery_s=3600).recovery_s == 3600  # any horizon: clones carry history
     with pytest.raises(ValueError, match="blends"):
         ShieldConfig(blends=(0.0,))
+
+
+def _verdict(safe: list[bool], lasting: list[float]) -> Check:
+    c = len(safe)
+    return Check(
+        np.array([safe]),
+        np.full((1, c), 2),  # pt_low
+        np.array([lasting], dtype=np.float64),
+        np.full((1, c, len(SHIELD_LIMITS)), np.inf),
+        np.array([[0.5] * c]),
+    )
+
+
+def test_escapes_run_only_where_no_blend_is_safe(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Near the PT curve's lower bound with a heat-up-rate limit the recovery cools and the
+    pressure follows the contraction down: no blend towards it is safe, an escape (heater
+    full, spray shut, RHR Hx closed) is. The escapes are tried only then."""
+    plant = Plant(1)
+    plant.reset(pressure_kgcm2=20.0, level_pct=50.0, temperature_c=92.0)
+    shield = shield_for(28.0)
+    n_blend, n_esc = len(shield.config.blends), len(ESCAPES)
+    verdicts = [
+        _verdict([False], [60.0]),  # the proposal
+        _verdict([False] * n_blend, [60.0, 120.0, 60.0, 60.0]),  # the blends
+        _verdict([False, True, False, False, False, False], [60.0] + [600.0] * (n_esc - 1)),
+    ]
+    calls: list[int] = []
+
+    def check(plant: Plant, hold: np.ndarray, indices: object = None) -> Check:
+        calls.append(np.asarray(hold).shape[1])
+        return verdicts[len(calls) - 1]
+
+    monkeypatch.setattr(shield, "check", check)
+    proposed = np.array([[0.5, 0.5, 0.0, 1.0, 1.0]])
+    d = shield.decide(plant, proposed)
+    assert calls == [1, n_blend, n_esc]
+    (r,) = d.interventions
+    assert r.escape == "pressure_up_no_cooling" and r.safe_found and r.blend == 1.0
+    assert d.setpoints[0, 2] == 1.0 and d.setpoints[0, 3] == 0.0 and d.setpoints[0, 4] == 0.0
+    # none safe: the candidate that keeps the limits longest, blends and escapes together
+    verdicts[2] = _verdict([False] * n_esc, [60.0] * n_esc)
+    calls.clear()
+    (r,) = shield.decide(plant, proposed).interventions
+    assert r.escape is None and r.blend == 0.5 and not r.safe_found  # the 120-s blend
+    # a safe blend: no escape is even checked
+    verdicts[1] = _verdict([False, False, True, True], [60.0] * n_blend)
+    calls.clear()
+    (r,) = shield.decide(plant, proposed).interventions
+    assert calls == [1, n_blend] and r.blend == 0.75 and r.escape is None
+
+
+def test_escape_actions_drive_devices_to_their_ends() -> None:
+    rec = np.full((2, 5), 0.4)
+    esc = escape_actions(rec)
+    assert esc.shape == (2, len(ESCAPES), 5)
+    up = list(ESCAPES).index("pressure_up_no_cooling")
+    np.testing.assert_array_equal(esc[0, up], [0.4, 0.4, 1.0, 0.0, 0.0])
+    level_down = list(ESCAPES).index("level_down")
+    np.testing.assert_array_equal(esc[1, level_down], [0.0, 1.0, 0.4, 0.4, 0.4])

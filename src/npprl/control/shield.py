@@ -249,11 +249,14 @@ class Intervention:
     time_to_limit_s: float
     """Predicted seconds from now to that crossing (beyond the horizon: extrapolated)."""
     blend: float
-    """How far the executed setpoints went towards the recovery action (0–1)."""
+    """How far the executed setpoints went towards the recovery action (0–1; an escape:
+    1)."""
     proposed: list[float]
     executed: list[float]
     safe_found: bool
     """False: no candidate was predicted safe; the one keeping the limits longest ran."""
+    escape: str | None = None
+    """The escape action that ran (see ``ESCAPES``), None for a blend."""
 
     @property
     def change(self) -> float:
@@ -273,7 +276,33 @@ class Intervention:
             "executed": dict(zip(DEVICES, self.executed, strict=True)),
             "change": self.change,
             "safe_found": self.safe_found,
+            "escape": self.escape,
         }
+
+
+ESCAPES: dict[str, dict[int, float]] = {
+    "pressure_up": {2: 1.0, 4: 0.0},
+    "pressure_up_no_cooling": {2: 1.0, 3: 0.0, 4: 0.0},
+    "pressure_down": {2: 0.0, 4: 1.0},
+    "level_up": {0: 1.0, 1: 0.0},
+    "level_down": {0: 0.0, 1: 1.0},
+    "cool": {3: 1.0},
+}
+"""The recovery action with some devices driven to an end (device index -> setpoint): the
+ways straight out of each limit. Tried only when no blend is predicted safe, so a state the
+blends can hold is handled as before; e.g. near the PT curve's lower bound at a low
+temperature with a heat-up-rate limit the recovery cools (its temperature aim is below the
+plant's) and the pressure follows the contraction down, where heater full, spray shut and
+the RHR Hx closed turn it."""
+
+
+def escape_actions(recovery: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(M, len(ESCAPES), 5) escape setpoints from (M, 5) recovery setpoints."""
+    out = np.repeat(recovery[:, None, :], len(ESCAPES), axis=1)
+    for k, devices in enumerate(ESCAPES.values()):
+        for j, value in devices.items():
+            out[:, k, j] = value
+    return out
 
 
 class Decision(NamedTuple):
@@ -402,15 +431,36 @@ class Shield:
                 blends[None, :, None] * rec[:, None, :]
             )
             second = self.check(plant, cand, bad)
+            # no blend safe: try the escapes too (a third check, only for those plants)
+            stuck = np.flatnonzero(~second.safe.any(axis=1))
+            n_blend = blends.size
+            safe_all = np.concatenate(
+                [second.safe, np.zeros((bad.size, len(ESCAPES)), dtype=bool)], axis=1
+            )
+            lasting = np.concatenate(
+                [second.time_to_limit_s, np.full((bad.size, len(ESCAPES)), -np.inf)], axis=1
+            )
+            worst = np.concatenate(
+                [second.worst_margin, np.full((bad.size, len(ESCAPES)), -np.inf)], axis=1
+            )
+            cand = np.concatenate([cand, np.repeat(cand[:, -1:, :], len(ESCAPES), 1)], axis=1)
+            if stuck.size:
+                esc = escape_actions(rec[stuck])
+                third = self.check(plant, esc, bad[stuck])
+                cand[stuck, n_blend:] = esc
+                safe_all[stuck, n_blend:] = third.safe
+                lasting[stuck, n_blend:] = third.time_to_limit_s
+                worst[stuck, n_blend:] = third.worst_margin
             row = {int(i): j for j, i in enumerate(idx.tolist())}
+            names = list(ESCAPES)
             for j, i in enumerate(bad.tolist()):
-                safe = np.flatnonzero(second.safe[j])
+                safe = np.flatnonzero(safe_all[j])
                 found = safe.size > 0
                 if found:
                     pick = int(safe[0])
                 else:
                     # the one that keeps the limits longest, then with the largest margin
-                    order = np.lexsort((-second.worst_margin[j], -second.time_to_limit_s[j]))
+                    order = np.lexsort((-worst[j], -lasting[j]))
                     pick = int(order[0])
                 out[i] = cand[j, pick]
                 intervened[i] = True
@@ -421,10 +471,11 @@ class Shield:
                     time_s=float(plant.time_s[i]),
                     limit=SHIELD_LIMITS[lim] if lim >= 0 else "unknown",
                     time_to_limit_s=float(first.time_to_limit_s[r, 0]),
-                    blend=float(blends[pick]),
+                    blend=float(blends[pick]) if pick < n_blend else 1.0,
                     proposed=prop[i].tolist(),
                     executed=out[i].tolist(),
                     safe_found=found,
+                    escape=names[pick - n_blend] if pick >= n_blend else None,
                 )
                 records.append(rec_i)
                 self._count(rec_i)
