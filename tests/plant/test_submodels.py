@@ -15,6 +15,7 @@ from npprl.plant.water import library, tables
 
 KG = pp.KGCM2_TO_PA
 PAR = pp.params_matrix([PlantParams()])[0]
+V150 = 1.0 / library("D", temperature_c=150.0, quality=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +63,7 @@ def test_rcs_node_conserves_mass_and_energy_with_if97_water(tb: tuple) -> None:
     u0 = library("U", temperature_c=tr, quality=0.0)
     h_r = u0 + p * v0
     t_new, surge = k.rcs_node(
-        liq, g, base.rcs_volume_m3, base.metal_heat_capacity_j_per_k, tr, 0.0,
+        liq, g, base.rcs_volume_m3, base.metal_heat_capacity_j_per_k, tr, u0, v0, 0.0,
         (h_r, h_r, h_r), 0.0, q * dt,
     )  # fmt: skip
     assert t_new > tr and surge > 0.0
@@ -82,7 +83,7 @@ def test_surge_region_mixes_with_its_time_constant_and_keeps_its_enthalpy(tb: tu
     h_r = _h(150.0, p)
     h_s = _h(120.0, p)
     ms_new, ts_new, vs_new, m_mix, e_mix = k.surge_region(
-        liq, g, p, dt, tau, 150.0, 120.0, 1000.0, 10.0, 0.0, (h_s, h_r), 0.0
+        liq, g, p, dt, tau, 150.0, V150, 120.0, 1000.0, 10.0, 0.0, (h_s, h_r), 0.0
     )
     total = 1000.0 * h_s + 10.0 * h_r
     assert m_mix == pytest.approx(1010.0 * (1.0 - math.exp(-dt / tau)), rel=1e-12)
@@ -98,7 +99,7 @@ def test_surge_region_mixes_with_its_time_constant_and_keeps_its_enthalpy(tb: tu
     assert ts_new == pytest.approx(lo, abs=1e-3)
     assert vs_new == pytest.approx(1.0 / library("D", temperature_c=ts_new, quality=0.0), rel=1e-4)
     # an emptied region hands over what it holds
-    out = k.surge_region(liq, g, p, dt, tau, 150.0, 120.0, 5.0, 0.0, 5.0, (h_s, h_r), 0.0)
+    out = k.surge_region(liq, g, p, dt, tau, 150.0, V150, 120.0, 5.0, 0.0, 5.0, (h_s, h_r), 0.0)
     assert out[0] == 0.0 and out[3] == pytest.approx(0.0) and out[4] == pytest.approx(0.0)
 
 

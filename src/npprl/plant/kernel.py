@@ -281,6 +281,8 @@ def rcs_node(
     vrcs: float,
     cmetal: float,
     tr: float,
+    ur: float,
+    vr: float,
     ms: float,
     enthalpy: tuple[float, float, float],
     mass_in: float,
@@ -291,9 +293,9 @@ def rcs_node(
     (charging − letdown − spray; their enthalpies and the heat terms). The volume ``vrcs``
     [m³] is fixed, so the temperature T' solves M(T') u(T') + C_metal T' = U* − surge energy,
     the surge carrying the RCS enthalpy (insurge), the surge region's and then the upper
-    liquid's (outsurge); ``enthalpy`` = (h_rcs, h_surge, h_upper) [J/kg]; Newton on T'."""
+    liquid's (outsurge); ``ur``, ``vr``: the RCS water's u [J/kg] and v [m³/kg] at ``tr``;
+    ``enthalpy`` = (h_rcs, h_surge, h_upper) [J/kg]; Newton on T'."""
     hr, hs, hu = enthalpy
-    ur, _, vr, _ = liquid_u_v(liq, g, tr)
     m_r = vrcs / vr
     m_star = m_r + mass_in
     u_star = m_r * ur + cmetal * tr + energy_in
@@ -328,6 +330,7 @@ def surge_region(
     dt: float,
     tau_mix: float,
     tr: float,
+    vr: float,
     ts: float,
     ms: float,
     insurge: float,
@@ -352,7 +355,6 @@ def surge_region(
         ms_new -= m_mix
         _, _, vs_new, _ = liquid_u_v(liq, g, ts_new)
         return ms_new, ts_new, vs_new, m_mix, e_mix
-    _, _, vr, _ = liquid_u_v(liq, g, tr)
     return 0.0, tr, vr, max(ms_new, 0.0), hs_tot
 
 
@@ -484,6 +486,8 @@ def _substep(
         vrcs,
         cmetal,
         tr,
+        ur,
+        vr,
         ms,
         (hr, hs, hu),
         dt * (w_ch - w_ld - w_sp),
@@ -497,7 +501,7 @@ def _substep(
 
     # 2. Surge region.
     ms_new, ts_new, vs_new, m_mix, e_mix = surge_region(
-        liq, g, p, dt, par[pp.K_TAUMIX], tr, ts, ms, max(surge, 0.0), out_s, (hs, hr), q_pzr_s
+        liq, g, p, dt, par[pp.K_TAUMIX], tr, vr, ts, ms, max(surge, 0.0), out_s, (hs, hr), q_pzr_s
     )
     vol_s_new = ms_new * vs_new
 
