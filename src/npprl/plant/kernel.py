@@ -247,58 +247,59 @@ def _equilibrium_pressure(
     return float(c)
 
 
-# --------------------------------------------------------------------------------------
-# One function per physical sub-model (inlined into the sub-step: the same machine code as
-# one function). Units: SI (Pa, kg, J, W, s) except temperatures [°C]; specific
-# quantities per kg; flows [kg/s]; h = u + p v.
-
-
-@njit(cache=True, inline="always")
-def boundary_flows(
-    row: NDArray[np.float64], par: NDArray[np.float64], p: float, tsat: float
-) -> tuple[float, float, float, float, float, float, float]:
-    """Flows and heat at the start of a sub-step from the device positions in ``row``:
-    (charging, letdown, spray [kg/s], RHR Hx heat removal, RCS heat loss, heater power,
-    PZR heat loss [W]). Letdown goes as the square root of the pressure drop to the VCT,
-    scaled to its maximum at the reference pressure; spray adds the bypass; RHR Hx and losses
-    are UA (T − T_sink)."""
-    tr = row[S_TR]
-    w_ch = row[S_XCH] * par[pp.K_WCH]
-    dp_ld = max(p - par[pp.K_PVCT], 0.0) / (par[pp.K_PREF] - par[pp.K_PVCT])
-    w_ld = row[S_XLD] * par[pp.K_WLD] * math.sqrt(dp_ld)
-    w_sp = row[S_XSP] * par[pp.K_WSP] + par[pp.K_WBYP]
-    q_rhr = row[S_XHX] * par[pp.K_UARHR] * (tr - par[pp.K_TCCW])
-    q_loss_rcs = par[pp.K_UALOSS] * (tr - par[pp.K_TAMB])
-    q_heat = heater_power(row[S_XHT], par)
-    q_pzr = par[pp.K_UAPZR] * (tsat - par[pp.K_TAMB])
-    return w_ch, w_ld, w_sp, q_rhr, q_loss_rcs, q_heat, q_pzr
-
-
-@njit(cache=True, inline="always")
-def rcs_node(
+@njit(cache=True)
+def _substep(
+    row: NDArray[np.float64],
+    par: NDArray[np.float64],
     liq: NDArray[np.float64],
+    sat: NDArray[np.float64],
     g: NDArray[np.float64],
-    vrcs: float,
-    cmetal: float,
-    tr: float,
-    ur: float,
-    vr: float,
-    ms: float,
-    enthalpy: tuple[float, float, float],
-    mass_in: float,
-    energy_in: float,
-) -> tuple[float, float]:
-    """The RCS node after a sub-step: (new temperature [°C], surge flow into the PZR [kg],
-    negative for an outsurge). ``mass_in`` [kg] and ``energy_in`` [J] enter it over the step
-    (charging − letdown − spray; their enthalpies and the heat terms). The volume ``vrcs``
-    [m³] is fixed, so the temperature T' solves M(T') u(T') + C_metal T' = U* − surge energy,
-    the surge carrying the RCS enthalpy (insurge), the surge region's and then the upper
-    liquid's (outsurge); ``ur``, ``vr``: the RCS water's u [J/kg] and v [m³/kg] at ``tr``;
-    ``enthalpy`` = (h_rcs, h_surge, h_upper) [J/kg]; Newton on T'."""
-    hr, hs, hu = enthalpy
+    dt: float,
+) -> int:
+    """Advance one plant by dt [s] in place. Returns an INVALID_* code (0: fine)."""
+    p = row[S_P]
+    tr, ts, ms, tu, mu, mg = row[S_TR], row[S_TS], row[S_MS], row[S_TU], row[S_MU], row[S_MG]
+    xch, xld, xht, xhx, xsp = row[S_XCH], row[S_XLD], row[S_XHT], row[S_XHX], row[S_XSP]
+    vpzr, vrcs, cmetal = par[pp.K_VPZR], par[pp.K_VRCS], par[pp.K_CMETAL]
+
+    # Properties at the start of the sub-step.
+    ur, _, vr, _ = liquid_u_v(liq, g, tr)
+    hr = ur + p * vr
+    us, _, vs, _ = liquid_u_v(liq, g, ts)
+    hs = us + p * vs
+    uu, _, vu, _ = liquid_u_v(liq, g, tu)
+    hu = uu + p * vu
+    tsat, vf, uf, vg, ug = saturation_at(sat, liq, g, p)
+    hf = uf + p * vf
+    hfg = ug + p * vg - hf
+    uch, _, vch, _ = liquid_u_v(liq, g, par[pp.K_TCH])
+    hch = uch + p * vch
+
+    # Flows and heat.
+    w_ch = xch * par[pp.K_WCH]
+    dp_ld = max(p - par[pp.K_PVCT], 0.0) / (par[pp.K_PREF] - par[pp.K_PVCT])
+    w_ld = xld * par[pp.K_WLD] * math.sqrt(dp_ld)
+    w_sp = xsp * par[pp.K_WSP] + par[pp.K_WBYP]
+    q_rhr = xhx * par[pp.K_UARHR] * (tr - par[pp.K_TCCW])
+    q_loss_rcs = par[pp.K_UALOSS] * (tr - par[pp.K_TAMB])
+    q_heat = heater_power(xht, par)
+    q_pzr = par[pp.K_UAPZR] * (tsat - par[pp.K_TAMB])
+    vol_s = ms * vs
+    vol_g = mg * vg
+    frac_g = vol_g / vpzr
+    q_pzr_g = frac_g * q_pzr
+    q_pzr_s = q_pzr * vol_s / vpzr
+    q_pzr_u = q_pzr - q_pzr_g - q_pzr_s
+
+    # 1. RCS node: Newton on the new temperature, surge flow from the fixed volume.
     m_r = vrcs / vr
-    m_star = m_r + mass_in
-    u_star = m_r * ur + cmetal * tr + energy_in
+    m_star = m_r + dt * (w_ch - w_ld - w_sp)
+    u_star = (
+        m_r * ur
+        + cmetal * tr
+        + dt
+        * (w_ch * hch - (w_ld + w_sp) * hr + par[pp.K_QRCP] + par[pp.K_QDECAY] - q_rhr - q_loss_rcs)
+    )
     t_new = tr
     surge = 0.0
     for _ in range(30):
@@ -319,193 +320,33 @@ def rcs_node(
         if abs(step) < 1e-11:
             break
     u_t, _, v_t, _ = liquid_u_v(liq, g, t_new)
-    return t_new, m_star - vrcs / v_t
-
-
-@njit(cache=True, inline="always")
-def surge_region(
-    liq: NDArray[np.float64],
-    g: NDArray[np.float64],
-    p: float,
-    dt: float,
-    tau_mix: float,
-    tr: float,
-    vr: float,
-    ts: float,
-    ms: float,
-    insurge: float,
-    outsurge: float,
-    enthalpy: tuple[float, float],
-    heat_loss: float,
-) -> tuple[float, float, float, float, float]:
-    """The unmixed insurge water at the bottom of the PZR after a sub-step: (mass [kg],
-    temperature [°C], specific volume [m³/kg], mass [kg] and enthalpy [J] mixed into the
-    upper liquid). Insurge [kg] enters at the RCS enthalpy, outsurge [kg] drains it; its
-    enthalpy balance holds at the constant pressure p (so its boundary work is exact), less
-    its share of the PZR heat loss [W]; a fraction 1 − exp(−dt/tau_mix) mixes upward.
-    ``enthalpy`` = (h_surge, h_rcs) [J/kg]. An emptied region hands what it holds over."""
-    hs, hr = enthalpy
-    ms_new = ms + insurge - outsurge
-    hs_tot = ms * hs + insurge * hr - outsurge * hs - heat_loss * dt
-    if ms_new > _TINY_MASS:
-        h_mix = hs_tot / ms_new
-        ts_new = liquid_temperature_from_h(liq, g, h_mix, p, ts if ms > _TINY_MASS else tr)
-        m_mix = ms_new * (1.0 - math.exp(-dt / tau_mix))
-        e_mix = m_mix * h_mix
-        ms_new -= m_mix
-        _, _, vs_new, _ = liquid_u_v(liq, g, ts_new)
-        return ms_new, ts_new, vs_new, m_mix, e_mix
-    return 0.0, tr, vr, max(ms_new, 0.0), hs_tot
-
-
-@njit(cache=True, inline="always")
-def condensation_rate(
-    w_sp: float, hf: float, hr: float, hfg: float, q_wall: float, k_int: float, dt_sub: float
-) -> float:
-    """Vapor condensed [kg/s]: on the spray (heated from h_rcs to h_f by latent heat), on the
-    walls (the vapor's share of the PZR heat loss q_wall [W]) and on the upper liquid when
-    it is subcooled by ``dt_sub`` [K] (interface coefficient k_int [W/K])."""
-    w = w_sp * max(hf - hr, 0.0) / hfg + q_wall / hfg
-    return w + k_int * max(dt_sub, 0.0) / hfg
-
-
-@njit(cache=True, inline="always")
-def zone_pressure(
-    sat: NDArray[np.float64],
-    liq: NDArray[np.float64],
-    g: NDArray[np.float64],
-    vpzr: float,
-    zone: tuple[float, float, float],
-    mg_star: float,
-    p: float,
-    tu: float,
-    tsat: float,
-    dp_guess: float,
-) -> tuple[int, float, float, float]:
-    """The saturated zone's new state from its mass mz [kg], internal energy uz [J] and
-    volume vz [m³] (``zone``), with mg_star [kg] of vapor after condensation: (INVALID_*
-    code, pressure [Pa], upper-liquid temperature [°C], vapor mass [kg]). Subcooled liquid:
-    the vapor alone fills the space the liquid leaves (fixed point on u_g, v_l); liquid at
-    or above saturation: vapor and liquid in equilibrium (flash or condense). The liquid
-    takes exactly the energy the vapor does not hold (closure by construction)."""
-    mz, uz, vz = zone
-    mu_star = mz - mg_star
-    if mu_star <= _TINY_MASS:
-        return INVALID_PZR_EMPTY, p, tu, mg_star
-    # One pass decides in the common case (liquid clearly at saturation); iterate otherwise.
-    p_new = p
-    tu_new = tu
-    tsat_new = tsat
-    for it in range(8):
-        p_prev = p_new
-        ug_new, _ = lookup(sat, SAT_UG, g[G_P0], g[G_PINV], g[G_PN], p_new)
-        tu_new = liquid_temperature_from_u(liq, g, (uz - mg_star * ug_new) / mu_star, tu_new)
-        _, _, vl_new, _ = liquid_u_v(liq, g, tu_new)
-        vol_g_new = vz - mu_star * vl_new
-        if vol_g_new <= STEAM_MIN_FRACTION * vpzr:
-            return INVALID_PZR_SOLID, p, tu, mg_star
-        p_new = pressure_from_vg(sat, g, vol_g_new / mg_star, p_new)
-        tsat_new, _ = lookup(sat, SAT_T, g[G_P0], g[G_PINV], g[G_PN], p_new)
-        if (it == 0 and tu_new > tsat_new + 0.01) or abs(p_new - p_prev) < 1e-2:
-            break
-    mg_new = mg_star
-    if tu_new >= tsat_new:
-        p_new = _equilibrium_pressure(sat, liq, g, mz, uz, vz, p + dp_guess)
-        if not math.isfinite(p_new):
-            return INVALID_SOLVER, p, tu, mg_star
-        _, vf_new, _, vg_new, _ = saturation_at(sat, liq, g, p_new)
-        mg_new = (vz - mz * vf_new) / (vg_new - vf_new)
-        if mg_new * vg_new <= STEAM_MIN_FRACTION * vpzr:
-            return INVALID_PZR_SOLID, p, tu, mg_star
-    mu_new = mz - mg_new
-    if mu_new <= _TINY_MASS:
-        return INVALID_PZR_EMPTY, p, tu, mg_star
-    ug_new, _ = lookup(sat, SAT_UG, g[G_P0], g[G_PINV], g[G_PN], p_new)
-    tu_new = liquid_temperature_from_u(liq, g, (uz - mg_new * ug_new) / mu_new, tu_new)
-    return INVALID_NONE, p_new, tu_new, mg_new
-
-
-@njit(cache=True, inline="always")
-def validity(
-    sat: NDArray[np.float64], g: NDArray[np.float64], vpzr: float, p: float, tr: float, mg: float
-) -> int:
-    """INVALID_* code of a state outside the model's validity (pressure, RCS temperature,
-    a PZR nearly empty of liquid), INVALID_NONE inside."""
-    vg, _ = lookup(sat, SAT_VG, g[G_P0], g[G_PINV], g[G_PN], p)
-    liquid_fraction = 1.0 - mg * vg / vpzr
-    if not (P_VALID_MIN_PA <= p <= P_VALID_MAX_PA):
-        return INVALID_PRESSURE
-    if not (T_VALID_MIN_C <= tr <= T_VALID_MAX_C):
-        return INVALID_TEMPERATURE
-    if liquid_fraction < LIQUID_MIN_FRACTION:
-        return INVALID_PZR_EMPTY
-    return INVALID_NONE
-
-
-@njit(cache=True)
-def _substep(
-    row: NDArray[np.float64],
-    par: NDArray[np.float64],
-    liq: NDArray[np.float64],
-    sat: NDArray[np.float64],
-    g: NDArray[np.float64],
-    dt: float,
-) -> int:
-    """Advance one plant by dt [s] in place. Returns an INVALID_* code (0: fine)."""
-    p = row[S_P]
-    tr, ts, ms, tu, mu, mg = row[S_TR], row[S_TS], row[S_MS], row[S_TU], row[S_MU], row[S_MG]
-    vpzr, vrcs, cmetal = par[pp.K_VPZR], par[pp.K_VRCS], par[pp.K_CMETAL]
-
-    # Properties at the start of the sub-step.
-    ur, _, vr, _ = liquid_u_v(liq, g, tr)
-    hr = ur + p * vr
-    us, _, vs, _ = liquid_u_v(liq, g, ts)
-    hs = us + p * vs
-    uu, _, vu, _ = liquid_u_v(liq, g, tu)
-    hu = uu + p * vu
-    tsat, vf, uf, vg, ug = saturation_at(sat, liq, g, p)
-    hf = uf + p * vf
-    hfg = ug + p * vg - hf
-    uch, _, vch, _ = liquid_u_v(liq, g, par[pp.K_TCH])
-    hch = uch + p * vch
-
-    # Flows and heat; the PZR heat loss is shared by volume among its three regions.
-    w_ch, w_ld, w_sp, q_rhr, q_loss_rcs, q_heat, q_pzr = boundary_flows(row, par, p, tsat)
-    vol_s = ms * vs
-    vol_g = mg * vg
-    frac_g = vol_g / vpzr
-    q_pzr_g = frac_g * q_pzr
-    q_pzr_s = q_pzr * vol_s / vpzr
-    q_pzr_u = q_pzr - q_pzr_g - q_pzr_s
-
-    # 1. RCS node.
-    heat_in = w_ch * hch - (w_ld + w_sp) * hr + par[pp.K_QRCP] + par[pp.K_QDECAY]
-    t_new, surge = rcs_node(
-        liq,
-        g,
-        vrcs,
-        cmetal,
-        tr,
-        ur,
-        vr,
-        ms,
-        (hr, hs, hu),
-        dt * (w_ch - w_ld - w_sp),
-        dt * (heat_in - q_rhr - q_loss_rcs),
-    )
+    surge = m_star - vrcs / v_t
     out_s = 0.0  # outsurge drawn from the surge region [kg]
     out_u = 0.0  # and from the upper liquid [kg]
     if surge < 0.0:
         out_s = min(-surge, ms)
         out_u = -surge - out_s
 
-    # 2. Surge region.
-    ms_new, ts_new, vs_new, m_mix, e_mix = surge_region(
-        liq, g, p, dt, par[pp.K_TAUMIX], tr, vr, ts, ms, max(surge, 0.0), out_s, (hs, hr), q_pzr_s
-    )
+    # 2. Surge region (enthalpy form at constant p).
+    ms_new = ms + max(surge, 0.0) - out_s
+    hs_tot = ms * hs + max(surge, 0.0) * hr - out_s * hs - q_pzr_s * dt
+    if ms_new > _TINY_MASS:
+        h_mix = hs_tot / ms_new
+        ts_new = liquid_temperature_from_h(liq, g, h_mix, p, ts if ms > _TINY_MASS else tr)
+        m_mix = ms_new * (1.0 - math.exp(-dt / par[pp.K_TAUMIX]))
+        e_mix = m_mix * h_mix
+        ms_new -= m_mix
+        _, _, vs_new, _ = liquid_u_v(liq, g, ts_new)
+    else:
+        # The region empties: what it still holds joins the upper liquid.
+        m_mix = max(ms_new, 0.0)
+        e_mix = hs_tot
+        ms_new = 0.0
+        ts_new = tr
+        vs_new = vr
     vol_s_new = ms_new * vs_new
 
-    # 3. Saturated zone: mass and internal energy after all transfers, then condensation.
+    # 3. Saturated zone: mass and internal energy after all transfers.
     if out_u > mu:
         return INVALID_PZR_EMPTY
     mz = mu + mg + m_mix + w_sp * dt - out_u
@@ -519,13 +360,47 @@ def _substep(
         + p * (vol_s_new - vol_s)
     )
     vz = vpzr - vol_s_new
-    w_cond = condensation_rate(w_sp, hf, hr, hfg, q_pzr_g, par[pp.K_KINT], tsat - tu)
+    # Explicit condensation of vapor onto spray, walls and subcooled liquid.
+    w_cond = w_sp * max(hf - hr, 0.0) / hfg + q_pzr_g / hfg
+    w_cond += par[pp.K_KINT] * max(tsat - tu, 0.0) / hfg
     mg_star = mg - min(w_cond * dt, 0.9 * mg)
-    code, p_new, tu_new, mg_new = zone_pressure(
-        sat, liq, g, vpzr, (mz, uz, vz), mg_star, p, tu, tsat, row[S_DP]
-    )
-    if code != INVALID_NONE:
-        return code
+    mu_star = mz - mg_star
+    if mu_star <= _TINY_MASS:
+        return INVALID_PZR_EMPTY
+
+    # Subcooled-liquid pressure: vapor alone fills the space left (fixed point on u_g, v_l).
+    # One pass decides in the common case (liquid clearly at saturation); iterate otherwise.
+    p_new = p
+    tu_new = tu
+    tsat_new = tsat
+    for it in range(8):
+        p_prev = p_new
+        ug_new, _ = lookup(sat, SAT_UG, g[G_P0], g[G_PINV], g[G_PN], p_new)
+        tu_new = liquid_temperature_from_u(liq, g, (uz - mg_star * ug_new) / mu_star, tu_new)
+        _, _, vl_new, _ = liquid_u_v(liq, g, tu_new)
+        vol_g_new = vz - mu_star * vl_new
+        if vol_g_new <= STEAM_MIN_FRACTION * vpzr:
+            return INVALID_PZR_SOLID
+        p_new = pressure_from_vg(sat, g, vol_g_new / mg_star, p_new)
+        tsat_new, _ = lookup(sat, SAT_T, g[G_P0], g[G_PINV], g[G_PN], p_new)
+        if (it == 0 and tu_new > tsat_new + 0.01) or abs(p_new - p_prev) < 1e-2:
+            break
+    mg_new = mg_star
+    if tu_new >= tsat_new:
+        # Liquid at or above saturation: flash or condense to equilibrium.
+        p_new = _equilibrium_pressure(sat, liq, g, mz, uz, vz, p + row[S_DP])
+        if not math.isfinite(p_new):
+            return INVALID_SOLVER
+        _, vf_new, _, vg_new, _ = saturation_at(sat, liq, g, p_new)
+        mg_new = (vz - mz * vf_new) / (vg_new - vf_new)
+        if mg_new * vg_new <= STEAM_MIN_FRACTION * vpzr:
+            return INVALID_PZR_SOLID
+    mu_new = mz - mg_new
+    if mu_new <= _TINY_MASS:
+        return INVALID_PZR_EMPTY
+    ug_new, _ = lookup(sat, SAT_UG, g[G_P0], g[G_PINV], g[G_PN], p_new)
+    # The liquid takes exactly the energy the vapor does not hold: closure by construction.
+    tu_new = liquid_temperature_from_u(liq, g, (uz - mg_new * ug_new) / mu_new, tu_new)
 
     # Bookkeeping of what crossed the boundary.
     row[S_MIN] += w_ch * dt
@@ -534,9 +409,18 @@ def _substep(
     row[S_EOUT] += (w_ld * hr + q_rhr + q_loss_rcs + q_pzr) * dt
 
     row[S_TR], row[S_TS], row[S_MS] = t_new, ts_new, ms_new
-    row[S_TU], row[S_MU], row[S_MG], row[S_P] = tu_new, mz - mg_new, mg_new, p_new
+    row[S_TU], row[S_MU], row[S_MG], row[S_P] = tu_new, mu_new, mg_new, p_new
     row[S_DP] = p_new - p
-    return validity(sat, g, vpzr, p_new, t_new, mg_new)
+
+    vg_chk, _ = lookup(sat, SAT_VG, g[G_P0], g[G_PINV], g[G_PN], p_new)
+    liquid_fraction = 1.0 - mg_new * vg_chk / vpzr
+    if not (P_VALID_MIN_PA <= p_new <= P_VALID_MAX_PA):
+        return INVALID_PRESSURE
+    if not (T_VALID_MIN_C <= t_new <= T_VALID_MAX_C):
+        return INVALID_TEMPERATURE
+    if liquid_fraction < LIQUID_MIN_FRACTION:
+        return INVALID_PZR_EMPTY
+    return INVALID_NONE
 
 
 @njit(cache=True)
