@@ -92,7 +92,7 @@ def test_a_kill_loses_minutes_not_a_validation_interval(tmp_path: Path) -> None:
     out = tmp_path / "run"
     tiny = list(TINY)
     tiny[tiny.index("1600")] = "200000"
-    tiny[tiny.index("eval_every_steps=800")] = "eval_every_steps=100000"
+    tiny[tiny.index("--eval-every-steps") + 1] = "100000"
     proc = subprocess.Popen(
         [
             sys.executable,
