@@ -56,25 +56,12 @@ def fingerprint() -> dict[str, str]:
 def run_case(controller: str, suite: str, n: int, shield: bool) -> dict[str, dict[str, Any]]:
     """Each episode's record hash and summary, run exactly as ``npprl evaluate`` runs it."""
     from npprl.control.shield import shield_for
-    from npprl.envs.rollout import run_episodes
-    from npprl.evaluation import controllers, suites
-    from npprl.evaluation.run import _filter
+    from npprl.evaluation import suites
+    from npprl.evaluation.run import run_suite
 
     plan = suites.episodes(suite, n, SEED)
-    spec = controllers.make(controller, SEED, plan.heatup_rate_limit_c_per_h)
-    act = spec.act
-    if plan.sensor_sigma is not None:
-        act = suites.NoisySensors(act, plan.sensor_sigma, SEED)
     guard = shield_for(plan.heatup_rate_limit_c_per_h) if shield else None
-    eps = run_episodes(
-        act,
-        plan.seeds,
-        plan.options,
-        observe_devices=spec.observe_devices,
-        record=True,
-        heatup_rate_limit_c_per_h=plan.heatup_rate_limit_c_per_h,
-        action_filter=None if guard is None else _filter(guard),
-    )
+    eps, _ = run_suite(controller, plan, SEED, guard, record=True)
     out = {}
     for e in eps:
         assert e.record is not None

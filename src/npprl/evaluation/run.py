@@ -35,21 +35,9 @@ def evaluate(
     plant, while the controller sees the suite's noisy sensors), and the JSON gains its
     ``shield`` statistics."""
     plan = suites.episodes(suite, n, seed)
-    spec = controllers.make(controller, seed, plan.heatup_rate_limit_c_per_h)
-    act = spec.act
-    if plan.sensor_sigma is not None:
-        act = suites.NoisySensors(act, plan.sensor_sigma, seed)
     guard = shield_for(plan.heatup_rate_limit_c_per_h) if shield else None
     t0 = time.perf_counter()
-    eps = run_episodes(
-        act,
-        plan.seeds,
-        plan.options,
-        observe_devices=spec.observe_devices,
-        record=records is not None,
-        heatup_rate_limit_c_per_h=plan.heatup_rate_limit_c_per_h,
-        action_filter=None if guard is None else _filter(guard),
-    )
+    eps, spec = run_suite(controller, plan, seed, guard, record=records is not None)
     wall_s = time.perf_counter() - t0
     if records is not None:
         write_records(eps, records, f"{suite}-{spec.name.replace('/', '_')}")
@@ -65,6 +53,32 @@ def evaluate(
         **({} if guard is None else {"shield": {**guard.stats(), "wall_s": wall_s}}),
         "episodes": [_episode(e) for e in eps],
     }
+
+
+def run_suite(
+    controller: str,
+    plan: suites.SuiteEpisodes,
+    seed: int,
+    guard: Shield | None = None,
+    record: bool = False,
+) -> tuple[list[Episode], controllers.ControllerSpec]:
+    """The episodes of ``plan`` run by ``controller`` as ``npprl evaluate`` runs them: the
+    suite's sensor noise in front of the controller, its heat-up-rate limit, and ``guard``
+    (a shield) between the controller and the plant."""
+    spec = controllers.make(controller, seed, plan.heatup_rate_limit_c_per_h)
+    act = spec.act
+    if plan.sensor_sigma is not None:
+        act = suites.NoisySensors(act, plan.sensor_sigma, seed)
+    eps = run_episodes(
+        act,
+        plan.seeds,
+        plan.options,
+        observe_devices=spec.observe_devices,
+        record=record,
+        heatup_rate_limit_c_per_h=plan.heatup_rate_limit_c_per_h,
+        action_filter=None if guard is None else _filter(guard),
+    )
+    return eps, spec
 
 
 def _filter(guard: Shield) -> ActionFilter:
