@@ -9,7 +9,7 @@ import npprl
 
 ROOT = Path(npprl.__file__).parent
 LAYERS = (
-    ("protocol", "plant"),
+    ("protocol", "files", "plant"),
     ("registration", "envs"),
     ("baselines",),
     ("control", "agents"),

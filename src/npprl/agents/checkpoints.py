@@ -5,7 +5,6 @@ files are pickles (cloudpickle), which can run any code on load: npprl does not 
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -14,18 +13,14 @@ import torch as th
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.buffers import DictReplayBuffer
 
+from npprl.files import replace_atomically
+
 PICKLED = ("last.zip", "best.zip", "replay_buffer.pkl")
 """SB3 files an older npprl wrote into checkpoints/: never read."""
 
 
 class UnsafeCheckpointError(ValueError):
     """A checkpoint npprl will not read because reading it could run code."""
-
-
-def _atomic(path: Path, write: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    write(tmp)
-    os.replace(tmp, path)
 
 
 def save_model(model: SAC, path: Path) -> None:
@@ -41,7 +36,7 @@ def save_model(model: SAC, path: Path) -> None:
     if model.ent_coef_optimizer is not None and model.log_ent_coef is not None:
         data["log_ent_coef"] = model.log_ent_coef.detach().clone()
         data["ent_coef_optimizer"] = model.ent_coef_optimizer.state_dict()
-    _atomic(path, lambda p: th.save(data, p))
+    replace_atomically(path, lambda p: th.save(data, p))
 
 
 def _read_tensors(path: Path) -> dict[str, Any]:
@@ -109,7 +104,7 @@ def save_buffer(buffer: DictReplayBuffer, path: Path) -> None:
         with tmp.open("wb") as fh:
             np.savez(fh, **arrays)  # type: ignore[arg-type]
 
-    _atomic(path, write)
+    replace_atomically(path, write)
 
 
 def load_buffer(buffer: DictReplayBuffer, path: Path) -> None:

@@ -36,6 +36,7 @@ from npprl.agents.presets import TrainPreset
 from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs import mdp
 from npprl.envs.rollout import run_episodes, summarize
+from npprl.files import replace_atomically, write_text_atomically
 from npprl.protocol import TEST_SEED, VALIDATION_SEED
 
 CHECKPOINT_EVERY_S = 600.0
@@ -101,18 +102,6 @@ def _graceful_sigint(stop: StopOnRequest) -> Any:
 
     signal.signal(signal.SIGINT, request_stop)
     return previous
-
-
-def _atomic_save_model(model: SAC, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path | None) -> SAC:
@@ -353,7 +342,7 @@ class Checkpoints(BaseCallback):
             buffer_saved=save_buffer or (self.ctx.state.buffer_saved and run.buffer.exists()),
         )
         self.log.flush()
-        _atomic_write(run.state, json.dumps(self.ctx.state.to_dict(), indent=2))
+        write_text_atomically(run.state, json.dumps(self.ctx.state.to_dict(), indent=2))
 
 
 class Validation(BaseCallback):
@@ -467,7 +456,7 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         if state.buffer_saved and run.buffer.exists():
             checkpoints.load_buffer(model.replay_buffer, run.buffer)  # type: ignore[arg-type]
     else:
-        _atomic_write(run.root / "config.toml", _config_toml(preset, seed, command))
+        write_text_atomically(run.root / "config.toml", _config_toml(preset, seed, command))
         model = build_model(preset, env, seed, run.root / "tensorboard")
     return Session(RunContext(run, preset, state), model, seed, resume, command)
 
@@ -514,7 +503,8 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
     run, preset, state = ctx.run, ctx.preset, ctx.state
     if run.best.exists():  # the best validated policy becomes the run's result
         checkpoints.load_policy(model, run.best)
-    _atomic_save_model(model, run.root / "model.zip")
+    zip_path = run.root / "model.zip"  # SB3 adds .zip to a name without it: the tmp keeps it
+    replace_atomically(zip_path, model.save, zip_path.with_name("model.tmp.zip"))
     card = {
         "preset": preset.name,
         "seed": session.seed,
@@ -539,7 +529,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
         "first_90_wall_s": state.first_90_wall_s,
         "best_validation_success": state.best_success,
     }
-    _atomic_write(run.root / "eval.json", json.dumps(result, indent=2) + "\n")
+    write_text_atomically(run.root / "eval.json", json.dumps(result, indent=2) + "\n")
     return result
 
 

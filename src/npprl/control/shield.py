@@ -328,6 +328,7 @@ class Shield:
         self._first = Lookahead()
         self._second = Lookahead()
         self._limits = Limits(heatup_rate_limit_c_per_h=self.config.heatup_rate_limit_c_per_h)
+        self._required = self.config.required
         self.keep = keep
         self.interventions: list[Intervention] = []
         self.decisions = 0
@@ -375,7 +376,7 @@ class Shield:
         margin = pred.margin.copy()  # (M, C*E, S, L)
         if cfg.heatup_rate_limit_c_per_h is None:  # a large finite margin keeps slopes finite
             margin[..., 4] = 1e9
-        required = cfg.required
+        required = self._required
         crossed = margin < required
         any_crossed = crossed.any(axis=2)
         first = np.argmax(crossed, axis=2)
@@ -443,11 +444,9 @@ class Shield:
             worst = np.concatenate(
                 [second.worst_margin, np.full((bad.size, len(ESCAPES)), -np.inf)], axis=1
             )
-            cand = np.concatenate([cand, np.repeat(cand[:, -1:, :], len(ESCAPES), 1)], axis=1)
+            cand = np.concatenate([cand, escape_actions(rec)], axis=1)
             if stuck.size:
-                esc = escape_actions(rec[stuck])
-                third = self.check(plant, esc, bad[stuck])
-                cand[stuck, n_blend:] = esc
+                third = self.check(plant, cand[stuck, n_blend:], bad[stuck])
                 safe_all[stuck, n_blend:] = third.safe
                 lasting[stuck, n_blend:] = third.time_to_limit_s
                 worst[stuck, n_blend:] = third.worst_margin

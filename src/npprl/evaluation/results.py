@@ -24,6 +24,7 @@ from npprl.envs.rollout import run_episodes
 from npprl.evaluation import plots, suites
 from npprl.evaluation.controllers import make
 from npprl.evaluation.run import evaluate
+from npprl.files import write_text_atomically
 from npprl.plant.report import fill
 from npprl.protocol import EVALUATION_SEED
 
@@ -92,9 +93,7 @@ def _kept(path: Path, episodes: int) -> dict[str, dict[str, dict[str, Any]]]:
 def _write(path: Path, episodes: int, results: dict[str, dict[str, dict[str, Any]]]) -> None:
     ordered = {c: results[c] for c in CONTROLLERS if c in results}
     doc = {"seed": SEED, "episodes": episodes, "controllers": CONTROLLERS, "metrics": ordered}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=2) + "\n")
-    tmp.replace(path)
+    write_text_atomically(path, json.dumps(doc, indent=2) + "\n")
 
 
 def main(argv: list[str] | None = None) -> None:

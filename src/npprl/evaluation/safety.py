@@ -24,6 +24,7 @@ from typing import Any
 
 from npprl.evaluation import suites
 from npprl.evaluation.run import evaluate
+from npprl.files import write_text_atomically
 from npprl.plant.report import fill
 from npprl.protocol import EVALUATION_SEED
 
@@ -71,9 +72,7 @@ def write(path: Path, cells: Cells) -> None:
         for shield in (True, False)
     ]
     doc = {k: cells[k] for k in order if k in cells}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(path)
+    write_text_atomically(path, json.dumps(doc, indent=1) + "\n")
 
 
 def _pct(x: float) -> str:
