@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from npprl.bench.compare import parse_env, parse_plant, parse_train, table
+import pytest
+
+from npprl.bench.compare import main, parse_env, parse_plant, parse_train, table
 
 PLANT = """# npprl plant benchmark: x86_64, 2 cores visible, one used; substeps=1
   plants      plant-s/s  x real time per plant  valid
@@ -42,3 +44,11 @@ def test_the_table_gives_the_ratio() -> None:
     text = table({"plant N=1 [plant-s/s]": (1_000_000.0, 1_100_000.0)}, "abc", "def")
     assert "| plant N=1 [plant-s/s] | 1,000,000.0 | 1,100,000.0 | 1.10 |" in text
     assert text.startswith("| measure | before (abc) | after (def) |")
+
+
+def test_a_revision_that_is_not_a_commit_is_refused_in_one_line(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    with pytest.raises(SystemExit):
+        main(["--before", "no-such-revision"])
+    assert "--before 'no-such-revision': not a commit of" in capsys.readouterr().err

@@ -121,11 +121,16 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--rounds {args.rounds}: must be >= 1")
     with tempfile.TemporaryDirectory(prefix="npprl-bench-") as tmp:
         tree = Path(tmp) / "before"
-        subprocess.run(
+        added = subprocess.run(
             ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), args.before],
-            check=True,
             capture_output=True,
+            text=True,
+            check=False,
         )
+        if added.returncode != 0:
+            parser.error(
+                f"--before {args.before!r}: not a commit of {ROOT} ({added.stderr.strip()})"
+            )
         try:
             result = compare(tree, args.after, args.rounds)
         finally:
