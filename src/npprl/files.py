@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 
 def replace_atomically(
@@ -20,3 +22,20 @@ def replace_atomically(
 def write_text_atomically(path: Path, text: str) -> None:
     """``path.write_text(text)``, atomically (see ``replace_atomically``)."""
     replace_atomically(path, lambda p: p.write_text(text))
+
+
+def read_json_object(path: Path) -> dict[str, Any] | None:
+    """The JSON object in ``path``; None if there is no such file. ValueError naming the
+    file if it is not a JSON object (a script that would rewrite it stops, and the file
+    stays as it is)."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return None
+    try:
+        data = json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not JSON ({exc}); move it aside or fix it") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a JSON {type(data).__name__}, not an object")
+    return data

@@ -131,3 +131,19 @@ def test_results_table_shows_the_suites_every_controller_has(tmp_path: Path) -> 
     assert header == "| suite | PI | MPC |"
     assert "| table1 | 100% [90%–100%], viol. 0% | 90% [80%–90%], viol. 0% |" in text
     assert "| cooldown-a |" not in text.split("\n\n")[0]  # MPC has no cooldown-a yet
+
+
+def test_a_damaged_results_file_is_refused_and_kept(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    for name, main in ((safety.FILE, safety.main), ("results.json", results.main)):
+        damaged = tmp_path / name
+        damaged.write_text('{"cells": ')
+        with pytest.raises(SystemExit):
+            main(["--episodes", "2", "--out", str(tmp_path)])
+        assert f"{damaged}: not JSON" in capsys.readouterr().err
+        assert damaged.read_text() == '{"cells": '  # nothing lost
+    (tmp_path / safety.FILE).write_text("[1, 2]")
+    with pytest.raises(SystemExit):
+        safety.main(["--episodes", "2", "--out", str(tmp_path)])
+    assert "a JSON list, not an object" in capsys.readouterr().err

@@ -24,7 +24,7 @@ from npprl.envs.rollout import run_episodes
 from npprl.evaluation import plots, suites
 from npprl.evaluation.controllers import make
 from npprl.evaluation.run import evaluate
-from npprl.files import write_text_atomically
+from npprl.files import read_json_object, write_text_atomically
 from npprl.plant.report import fill
 from npprl.protocol import EVALUATION_SEED
 
@@ -82,9 +82,7 @@ def tables(results: dict[str, dict[str, dict[str, Any]]]) -> str:
 def _kept(path: Path, episodes: int) -> dict[str, dict[str, dict[str, Any]]]:
     """The cells of an existing results.json that were run with the same seed and episode
     count (nothing otherwise: a table never mixes episode counts)."""
-    if not path.exists():
-        return {}
-    old = json.loads(path.read_text())
+    old = read_json_object(path) or {}
     if old.get("seed") != SEED or old.get("episodes") != episodes:
         return {}
     return {c: dict(m) for c, m in old.get("metrics", {}).items() if c in CONTROLLERS}
@@ -116,7 +114,10 @@ def main(argv: list[str] | None = None) -> None:
     figures = args.out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     path = args.out / "results.json"
-    results = _kept(path, args.episodes)
+    try:
+        results = _kept(path, args.episodes)
+    except ValueError as exc:
+        parser.error(str(exc))
     chosen = set(args.controllers or CONTROLLERS.values())
     for label, spec in CONTROLLERS.items():
         if spec not in chosen:

@@ -24,7 +24,7 @@ from typing import Any
 
 from npprl.evaluation import suites
 from npprl.evaluation.run import evaluate
-from npprl.files import write_text_atomically
+from npprl.files import read_json_object, write_text_atomically
 from npprl.plant.report import fill
 from npprl.protocol import EVALUATION_SEED
 
@@ -54,13 +54,13 @@ def run_cell(controller: str, suite: str, episodes: int, shield: bool) -> dict[s
 
 def kept(path: Path, episodes: int) -> Cells:
     """The cells of an existing JSON run with this seed and episode count."""
-    if not path.exists():
-        return {}
-    cells: Cells = json.loads(path.read_text())
+    cells = read_json_object(path) or {}
     return {
         k: v
         for k, v in cells.items()
-        if v.get("seed") == SEED and v.get("metrics", {}).get("episodes") == episodes
+        if isinstance(v, dict)
+        and v.get("seed") == SEED
+        and v.get("metrics", {}).get("episodes") == episodes
     }
 
 
@@ -128,11 +128,13 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--episodes {args.episodes}: must be >= 1")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / FILE
-    cells = kept(path, args.episodes)
-    if args.merge:
-        for other in args.merge:
+    try:
+        cells = kept(path, args.episodes)
+        for other in args.merge or ():
             cells.update(kept(other, args.episodes))
-    else:
+    except ValueError as exc:
+        parser.error(str(exc))
+    if not args.merge:
         for c in args.controllers or CONTROLLERS:
             for s in args.suites or suites.SUITES:
                 for shield in (True, False) if c == "pretrained" else (True,):
