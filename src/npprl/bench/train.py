@@ -75,10 +75,11 @@ def measure(name: str, updates: int) -> dict[str, float]:
     }
 
 
-def time_to_90(run: Path) -> tuple[float, int] | None:
+def time_to(run: Path, level: float = 0.9) -> tuple[float, int] | None:
+    """(wall s, transitions) when a run's validation success first reached ``level``."""
     with (run / "validation.csv").open() as fh:
         for row in csv.DictReader(fh):
-            if float(row["success_rate"]) >= 0.9:
+            if float(row["success_rate"]) >= level:
                 return float(row["wall_s"]), int(row["timesteps"])
     return None
 
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> None:
             f"{m['train_steps_per_s']:>14,.0f} " + " ".join(f"{m[p]:>26.0%}" for p in PHASES)
         )
     for run in args.run:
-        hit = time_to_90(run)
+        hit = time_to(run)
         text = f"{hit[0] / 60:.1f} min ({hit[1]:,} transitions)" if hit else "not reached"
         print(f"# {run}: validation success first >= 90% after {text}")
 
