@@ -6,7 +6,7 @@ PYTHON ?= python3
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint format bench bench-compare plant-report train evaluate clean
+.PHONY: venv test test-fast lint format bench bench-compare plant-report train evaluate sweep clean
 
 venv: $(VENV)/.installed
 
@@ -15,7 +15,8 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	# The CPU build of torch on this machine's disk, before anything can ask for a CUDA one.
 	$(PY) -m pip install --quiet torch==2.13.0
-	$(PY) -m pip install --quiet -e '.[dev]'
+	# the sweep extra (Ray, rliable) too: the test suite runs a real Ray cluster
+	$(PY) -m pip install --quiet -e '.[dev,sweep]'
 	touch $@
 
 test: venv
@@ -62,6 +63,16 @@ evaluate: venv
 	  $(PY) -m npprl.cli evaluate --controller $(CONTROLLER) --suite $$suite \
 	    --episodes $(EPISODES) --json $(EVAL_OUT)/$$suite.json || exit 1; \
 	done
+
+# Ten seeds per HER mode on Ray (this machine, or RAY_ADDRESS=HOST:PORT), then the rliable
+# report over the test episodes and every suite. Continue an interrupted one with SWEEP_ARGS=--resume.
+SWEEP ?= sweeps/her
+SEEDS ?= 0-9
+SWEEP_ARGS ?=
+sweep: venv
+	$(PY) -m npprl.cli sweep --preset fast --seeds $(SEEDS) --her future,off,paper --out $(SWEEP) \
+	  $(if $(RAY_ADDRESS),--address $(RAY_ADDRESS)) $(SWEEP_ARGS)
+	$(PY) -m npprl.cli sweep-report $(SWEEP) --suites $(SUITES) --episodes $(EPISODES)
 
 plant-report: venv
 	$(PY) -m npprl.plant.report --out docs

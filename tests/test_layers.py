@@ -14,7 +14,7 @@ LAYERS = (
     ("baselines",),
     ("control", "agents"),
     ("evaluation",),
-    ("console", "bench"),
+    ("console", "bench", "sweep"),
     ("cli", "npprl"),
 )
 """Bottom to top; a package may import those of lower layers (and its own)."""

@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import shutil
+import subprocess
 import sys
 from collections.abc import Callable
 from dataclasses import fields
@@ -165,7 +166,7 @@ def clear_run_folder(out: Path) -> None:
 PRESET_FLAG_ALIASES = {"total_timesteps": ("--timesteps",)}
 
 
-def _add_preset_flags(parser: argparse.ArgumentParser) -> None:
+def _add_preset_flags(parser: argparse.ArgumentParser, skip: frozenset[str] = frozenset()) -> None:
     """One flag per TrainPreset field (``--batch-size``, ``--her`` ...), typed from its
     annotation, its docstring as the help text (CleanRL's dataclass-to-CLI); unset flags
     keep the preset's value."""
@@ -177,7 +178,7 @@ def _add_preset_flags(parser: argparse.ArgumentParser) -> None:
         "preset fields", "override one field of --preset (default: the preset's value)"
     )
     for f in fields(TrainPreset):
-        if f.name == "name":
+        if f.name == "name" or f.name in skip:
             continue
         kind = hints[f.name]
         fast = getattr(PRESETS["fast"], f.name)
@@ -253,6 +254,113 @@ def _train(args: argparse.Namespace) -> int:
         return 130
     test = result["test"]
     print(json.dumps({"run": str(out), "timesteps": result["timesteps"], **test}, indent=2))
+    return 0
+
+
+_SWEEP_EXTRA = 'npprl sweep needs the sweep extra: pip install -e ".[sweep]"'
+
+
+def _sweep_isolated(argv: list[str]) -> int:
+    """Ray listens on every interface: on this machine alone, run the sweep where only
+    loopback exists, its processes ending with it (npprl.sweep.isolate)."""
+    from npprl.sweep import isolate
+
+    wrapped = isolate.command([sys.executable, "-m", "npprl.cli", *argv])
+    if wrapped is None:
+        print(
+            "npprl sweep: no private network namespace on this machine (unshare -rn); "
+            "Ray's servers will listen on its network interfaces: use a trusted network",
+            file=sys.stderr,
+        )
+        wrapped = [sys.executable, "-m", "npprl.cli", *argv]
+        env = {**os.environ, isolate.ENV_FLAG: "1"}  # do not try again
+    else:
+        env = dict(os.environ)
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep itself handles it
+    try:
+        return subprocess.run(wrapped, check=False, env=env).returncode
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    try:
+        from npprl.sweep import isolate
+        from npprl.sweep import plan as plans
+        from npprl.sweep.run import run_sweep
+    except ImportError as exc:
+        print(f"npprl sweep: {exc.name} is not installed; {_SWEEP_EXTRA}", file=sys.stderr)
+        return 2
+    out = Path(args.out).expanduser()
+    try:
+        base = _preset_changes(args)
+        grid = plans.parse_grid(args.grid or [], args.her)
+        variants = {name: {**base, **changes} for name, changes in plans.variants_of(grid).items()}
+        plan = plans.SweepPlan(
+            args.preset,
+            plans.parse_seeds(args.seeds),
+            variants,
+            args.test_episodes,
+            args.cpus_per_trial,
+        )
+        plan.check()
+        _writable_dir(out, "--out")
+        if args.resume:
+            saved = plans.load_plan(out)
+            if saved.to_dict() != plan.to_dict():
+                raise CliError(
+                    f"--resume: {out} was planned with other options; rerun with the "
+                    "command in its sweep.json"
+                )
+        elif out.exists() and any(out.iterdir()):
+            raise CliError(f"--out {out}: not empty; pass --resume to continue that sweep")
+        if args.address is None and not isolate.isolated():
+            return _sweep_isolated(args.argv)
+        plans.save_plan(out, plan, ["npprl", *args.argv])
+        done = run_sweep(
+            out,
+            plan,
+            args.address,
+            checkpoint_every_s=60.0 * args.checkpoint_every_min,
+            max_failures=args.max_failures,
+        )
+    except (CliError, FileNotFoundError, ValueError) as exc:
+        print(f"npprl sweep: {exc}", file=sys.stderr)
+        return 2
+    unfinished = [name for name, t in done.items() if not t["finished"]]
+    print(json.dumps({"sweep": str(out), "trials": done}, indent=2))
+    if unfinished:
+        print(
+            f"{len(unfinished)} of {len(done)} trials unfinished; continue with --resume",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _sweep_report(args: argparse.Namespace) -> int:
+    try:
+        from npprl.sweep.report import write_report
+    except ImportError as exc:
+        print(f"npprl sweep-report: {exc.name} is not installed; {_SWEEP_EXTRA}", file=sys.stderr)
+        return 2
+    try:
+        from npprl.evaluation.suites import SUITES
+
+        unknown = sorted(set(args.suites) - set(SUITES))
+        if unknown:
+            raise CliError(f"--suites {' '.join(unknown)}: unknown; known: {', '.join(SUITES)}")
+        data = write_report(Path(args.sweep), list(args.suites), args.episodes, args.reps)
+    except (CliError, FileNotFoundError, ValueError) as exc:
+        print(f"npprl sweep-report: {exc}", file=sys.stderr)
+        return 2
+    stats = data["statistics"] or {}
+    for variant, iqm in stats.get("iqm", {}).items():
+        lo, hi = stats["iqm_ci"][variant]
+        print(f"{variant}: IQM {iqm:.3f} [{lo:.3f}, {hi:.3f}] over {stats['runs'][variant]} runs")
+    print(f"wrote {Path(args.sweep) / 'report.md'} and report.html")
     return 0
 
 
@@ -395,6 +503,39 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--no-progress", action="store_true")
     _add_preset_flags(t)
     t.set_defaults(func=_train)
+    w = sub.add_parser(
+        "sweep", help="train many seeds and variants on Ray Tune (needs the sweep extra)"
+    )
+    w.add_argument("--preset", default="fast", help="fast (default) or paper")
+    w.add_argument("--seeds", default="0-9", help="e.g. 0-9 or 0,3,5 (default 0-9)")
+    w.add_argument(
+        "--grid",
+        action="append",
+        metavar="FIELD=V1,V2",
+        help="a preset field and its values; every combination is a variant (repeatable)",
+    )
+    w.add_argument(
+        "--her", type=lambda s: s.split(","), help="HER modes, e.g. future,off (a variant each)"
+    )
+    w.add_argument("--out", required=True, help="sweep folder (sweeps/NAME)")
+    w.add_argument(
+        "--address", help="a running Ray cluster (auto or HOST:PORT); default: this machine"
+    )
+    w.add_argument("--cpus-per-trial", type=_positive, default=1)
+    w.add_argument("--resume", action="store_true", help="finish the unfinished trials")
+    w.add_argument("--test-episodes", type=_positive, default=100)
+    w.add_argument("--checkpoint-every-min", type=_minutes, default=5.0)
+    w.add_argument(
+        "--max-failures", type=_positive, default=3, help="retries of a trial whose worker dies"
+    )
+    _add_preset_flags(w, skip=frozenset({"her"}))  # --her above: a list of modes
+    w.set_defaults(func=_sweep)
+    wr = sub.add_parser("sweep-report", help="IQM, intervals, profiles of a sweep (rliable)")
+    wr.add_argument("sweep", type=Path, help="a sweep folder of npprl sweep")
+    wr.add_argument("--suites", nargs="*", default=[], help="evaluation suites to add as tasks")
+    wr.add_argument("--episodes", type=_positive, default=100, help="episodes per suite")
+    wr.add_argument("--reps", type=_positive, default=2000, help="bootstrap resamples")
+    wr.set_defaults(func=_sweep_report)
     e = sub.add_parser("evaluate", help="evaluate a controller on a suite of episodes")
     e.add_argument(
         "--controller",
@@ -444,6 +585,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     c.set_defaults(func=_console)
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         code: int = args.func(args)
     except OSError as exc:  # the file system said no (permissions, disk full): one line

@@ -1,0 +1,75 @@
+"""Run a command in private network and process namespaces: loopback is the only interface,
+and every process it starts ends when it does.
+
+Ray's servers (GCS, raylets, workers, the client server) listen on every interface of the
+machine, whatever ``--node-ip-address`` says (Ray 2.61; a local ``ray.init`` also turns
+127.0.0.1 into the machine's address). A sweep on one machine needs no network, so
+``npprl sweep`` without ``--address`` runs Ray inside a new user and network namespace
+(``unshare``, Linux): every port Ray opens is reachable from this namespace's loopback
+only. The command is the first process of a new PID namespace too, so when it ends (or is
+killed), the kernel ends every Ray process it left: nothing outlives a sweep. Where
+namespaces are not available, the caller says so and runs Ray on the machine's interfaces.
+
+    python -m npprl.sweep.isolate COMMAND [ARG ...]   (run by ``unshare``, see UNSHARE)
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+import socket
+import struct
+import subprocess
+import sys
+
+UNSHARE = ("-r", "-n", "-p", "-f", "--mount-proc", "--kill-child")
+"""A user namespace (no privileges needed), a network namespace, a PID namespace whose first
+process is the command (its /proc mounted), killed if ``unshare`` itself is."""
+ENV_FLAG = "NPPRL_NETNS"
+"""Set (to 1) in the environment of a command this module runs isolated."""
+_SIOCGIFFLAGS, _SIOCSIFFLAGS, _IFF_UP = 0x8913, 0x8914, 0x1
+
+
+def loopback_up() -> None:
+    """Bring ``lo`` up (a new network namespace starts with it down)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        request = struct.pack("16sh", b"lo", 0)
+        flags = struct.unpack("16sh", fcntl.ioctl(s, _SIOCGIFFLAGS, request))[1]
+        fcntl.ioctl(s, _SIOCSIFFLAGS, struct.pack("16sh", b"lo", flags | _IFF_UP))
+
+
+def isolated() -> bool:
+    """True inside a namespace this module set up."""
+    return os.environ.get(ENV_FLAG) == "1"
+
+
+def command(cmd: list[str]) -> list[str] | None:
+    """``cmd`` wrapped to run in private loopback-only network and PID namespaces, or None
+    where this machine cannot make them (not Linux, no ``unshare``, namespaces disabled)."""
+    unshare = shutil.which("unshare")
+    if not sys.platform.startswith("linux") or unshare is None:
+        return None
+    wrap = [unshare, *UNSHARE, sys.executable, "-m", "npprl.sweep.isolate"]
+    probe = subprocess.run(
+        [*wrap, "true"],
+        capture_output=True,
+        timeout=30,
+        check=False,
+    )
+    if probe.returncode != 0:
+        return None
+    return [*wrap, *cmd]
+
+
+def main(argv: list[str]) -> int:
+    if not argv:
+        print("usage: python -m npprl.sweep.isolate COMMAND [ARG ...]", file=sys.stderr)
+        return 2
+    loopback_up()
+    os.environ[ENV_FLAG] = "1"
+    os.execvp(argv[0], argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

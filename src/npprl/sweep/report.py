@@ -1,0 +1,348 @@
+"""``npprl sweep-report SWEEP``: what a sweep's runs say, by the reliable-evaluation standard
+(Agarwal et al. 2021, ``rliable``): per variant a per-seed table, the interquartile mean
+(IQM) and mean with 95% stratified bootstrap intervals, performance profiles over the
+tasks, the probability of improvement between every pair of variants, and learning curves
+(validation success, IQM with its interval at each validation); markdown and one HTML page
+with the figures embedded.
+
+The tasks: each run's own test (``eval.json``, 100 unseen paper-heatup episodes by default)
+and, with ``--suites``, the evaluation suites run by each run's actor (``--episodes`` each,
+kept in RUN/evaluation/sweep-SUITE-N.json, so a second report does not run them again). A
+trial without a result is listed as unfinished and left out of the statistics.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import itertools
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from npprl.files import read_json_object, write_text_atomically
+from npprl.protocol import EVALUATION_SEED
+from npprl.sweep.plan import SweepPlan, finished, load_plan
+
+TEST_TASK = "test"
+
+
+def estimates(
+    scores: dict[str, Any], func: Any, reps: int, seed: int = 0
+) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
+    """rliable's ``get_interval_estimates`` (point estimates and 95% percentile intervals
+    of the stratified bootstrap over runs; a pair of arrays is resampled independently),
+    seeded. rliable 1.2's stratified resampling draws from NumPy's global generator
+    (``np.random.choice``) whatever ``random_state`` says: here that generator is seeded
+    for each estimate, and put back as it was afterwards."""
+    from rliable.library import StratifiedBootstrap, StratifiedIndependentBootstrap
+
+    points: dict[str, Any] = {}
+    intervals: dict[str, NDArray[np.float64]] = {}
+    saved = np.random.get_state()  # noqa: NPY002 (put back below)
+    try:
+        for key, data in scores.items():
+            np.random.seed(seed)  # noqa: NPY002 (rliable draws from the global generator)
+            rng = np.random.default_rng(seed)
+            if isinstance(data, tuple):
+                points[key] = func(*data)
+                bootstrap: Any = StratifiedIndependentBootstrap(*data, seed=rng)
+            else:
+                points[key] = func(data)
+                bootstrap = StratifiedBootstrap(data, seed=rng)
+            intervals[key] = bootstrap.conf_int(func, reps=reps, size=0.95, method="percentile")
+    finally:
+        np.random.set_state(saved)  # noqa: NPY002
+    return points, intervals
+
+
+def task_scores(
+    root: Path, plan: SweepPlan, suites: list[str], episodes: int
+) -> dict[str, dict[int, dict[str, float]]]:
+    """variant -> seed -> task -> success rate, for the finished trials."""
+    from npprl.evaluation.run import evaluate
+
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    for trial in plan.trials:
+        if not finished(root, trial):
+            continue
+        run = root / "runs" / trial.name
+        data = read_json_object(run / "eval.json") or {}
+        scores = {TEST_TASK: float(data["test"]["success_rate"])}
+        for suite in suites:
+            cache = run / "evaluation" / f"sweep-{suite}-{episodes}.json"
+            result = read_json_object(cache)
+            if result is None:
+                result = evaluate(str(run / "actor"), suite, episodes, EVALUATION_SEED)
+                result.pop("episodes", None)
+                cache.parent.mkdir(parents=True, exist_ok=True)
+                write_text_atomically(cache, json.dumps(result, indent=1) + "\n")
+            scores[suite] = float(result["metrics"]["success_rate"])
+        out.setdefault(trial.variant, {})[trial.seed] = scores
+    return out
+
+
+def curves(root: Path, plan: SweepPlan) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
+    """variant -> (validation timesteps, success (runs, points)), on the timesteps every
+    finished run of the variant has."""
+    out: dict[str, tuple[NDArray[np.float64], NDArray[Any]]] = {}
+    for variant in plan.variants:
+        series: list[dict[int, float]] = []
+        for trial in plan.trials:
+            path = root / "runs" / trial.name / "validation.csv"
+            if trial.variant != variant or not finished(root, trial) or not path.is_file():
+                continue
+            with path.open() as fh:
+                series.append(
+                    {int(r["timesteps"]): float(r["success_rate"]) for r in csv.DictReader(fh)}
+                )
+        if not series:
+            continue
+        common = sorted(set.intersection(*(set(s) for s in series)))
+        if common:
+            matrix = np.array([[s[t] for t in common] for s in series])
+            out[variant] = (np.array(common, dtype=np.float64), matrix)
+    return out
+
+
+def statistics(
+    scores: dict[str, dict[int, dict[str, float]]], tasks: list[str], reps: int, seed: int = 0
+) -> dict[str, Any]:
+    """IQM and mean with 95% stratified bootstrap intervals per variant, performance
+    profiles, probability of improvement between variants (rliable)."""
+    from rliable import metrics
+
+    matrices = {
+        v: np.array([[per_seed[s][t] for t in tasks] for s in sorted(per_seed)])
+        for v, per_seed in scores.items()
+    }
+
+    def aggregate(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
+
+    point, interval = estimates(matrices, aggregate, reps, seed)
+    taus = np.linspace(0.0, 1.0, 21)
+
+    def profile(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Score distribution: the fraction of (run, task) scores above each tau."""
+        return np.array([np.mean(x > tau) for tau in taus])
+
+    profiles = {v: profile(m) for v, m in matrices.items()}
+    _, profile_cis = estimates(matrices, profile, reps, seed)
+    improvement: dict[str, Any] = {}
+    for a, b in itertools.permutations(matrices, 2):
+        est, ci = estimates(
+            {f"{a} > {b}": (matrices[a], matrices[b])},
+            metrics.probability_of_improvement,
+            reps,
+            seed,
+        )
+        key = f"{a} > {b}"
+        improvement[key] = {"point": float(est[key]), "ci": [float(x) for x in ci[key].ravel()]}
+    return {
+        "tasks": tasks,
+        "runs": {v: len(m) for v, m in matrices.items()},
+        "iqm": {v: float(p[0]) for v, p in point.items()},
+        "iqm_ci": {v: [float(c[0, 0]), float(c[1, 0])] for v, c in interval.items()},
+        "mean": {v: float(p[1]) for v, p in point.items()},
+        "mean_ci": {v: [float(c[0, 1]), float(c[1, 1])] for v, c in interval.items()},
+        "profile_taus": taus.tolist(),
+        "profiles": {v: p.tolist() for v, p in profiles.items()},
+        "profile_cis": {v: c.tolist() for v, c in profile_cis.items()},
+        "improvement": improvement,
+    }
+
+
+def _figures(
+    stats: dict[str, Any],
+    curve_data: dict[str, tuple[NDArray[np.float64], NDArray[Any]]],
+    out: Path,
+    reps: int,
+) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import metrics
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    variants = list(stats["iqm"])
+    fig, ax = plt.subplots(figsize=(6, 0.6 + 0.5 * len(variants)))
+    for i, v in enumerate(variants):
+        for offset, key, marker in ((0.12, "iqm", "o"), (-0.12, "mean", "s")):
+            lo, hi = stats[f"{key}_ci"][v]
+            ax.plot([lo, hi], [i + offset] * 2, color=f"C{i}", lw=3, alpha=0.5)
+            ax.plot(stats[key][v], i + offset, marker, color=f"C{i}", label=key if i == 0 else None)
+    ax.set_yticks(range(len(variants)), variants)
+    ax.set_xlabel("success rate (IQM: circles, mean: squares; 95% stratified bootstrap)")
+    ax.set_xlim(-0.02, 1.02)
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    paths.append(out / "aggregates.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    taus = np.array(stats["profile_taus"])
+    for i, v in enumerate(variants):
+        profile = np.array(stats["profiles"][v])
+        lo, hi = np.array(stats["profile_cis"][v])
+        ax.plot(taus, profile, color=f"C{i}", label=v)
+        ax.fill_between(taus, lo, hi, color=f"C{i}", alpha=0.15)
+    ax.set_xlabel("success rate τ")
+    ax.set_ylabel("fraction of (run, task) with success > τ")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    paths.append(out / "profiles.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    if curve_data:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        for i, (v, (steps, matrix)) in enumerate(curve_data.items()):
+            iqm = np.array([metrics.aggregate_iqm(matrix[:, [j]]) for j in range(len(steps))])
+            _, ci = estimates(
+                {v: matrix},
+                lambda x: np.array([metrics.aggregate_iqm(x[:, [j]]) for j in range(x.shape[1])]),
+                max(reps // 10, 100),
+            )
+            ax.plot(steps, iqm, color=f"C{i}", label=f"{v} ({len(matrix)} runs)")
+            ax.fill_between(steps, ci[v][0], ci[v][1], color=f"C{i}", alpha=0.15)
+        ax.set_xlabel("transitions")
+        ax.set_ylabel("validation success (IQM, 95% CI)")
+        ax.set_ylim(-0.02, 1.02)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        paths.append(out / "curves.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+    return paths
+
+
+def _pct(x: float) -> str:
+    return "–" if math.isnan(x) else f"{100 * x:.0f}%"
+
+
+def markdown(
+    root: Path,
+    plan: SweepPlan,
+    scores: dict[str, dict[int, dict[str, float]]],
+    stats: dict[str, Any] | None,
+    figures: list[Path],
+) -> str:
+    tasks: list[str] = stats["tasks"] if stats else [TEST_TASK]
+    lines = [f"# Sweep {root.name}", ""]
+    lines.append(
+        f"Preset `{plan.preset}`, seeds {', '.join(map(str, plan.seeds))}; "
+        f"{sum(len(s) for s in scores.values())} of {len(plan.trials)} trials finished. "
+        f"Tasks: {', '.join(tasks)} (success rate)."
+    )
+    unfinished = [t.name for t in plan.trials if not finished(root, t)]
+    if unfinished:
+        lines += ["", f"Unfinished (left out): {', '.join(unfinished)}."]
+    if stats:
+        lines += ["", "## Aggregates (95% stratified bootstrap intervals)", ""]
+        lines += ["| variant | runs | IQM | mean |", "|---|---|---|---|"]
+        for v in stats["iqm"]:
+            iqm, mean = stats["iqm"][v], stats["mean"][v]
+            ilo, ihi = stats["iqm_ci"][v]
+            mlo, mhi = stats["mean_ci"][v]
+            lines.append(
+                f"| {v} | {stats['runs'][v]} | {_pct(iqm)} [{_pct(ilo)}–{_pct(ihi)}] "
+                f"| {_pct(mean)} [{_pct(mlo)}–{_pct(mhi)}] |"
+            )
+        if stats["improvement"]:
+            lines += ["", "## Probability of improvement P(X > Y)", ""]
+            lines += ["| X > Y | P | 95% interval |", "|---|---|---|"]
+            for key, value in stats["improvement"].items():
+                lo, hi = value["ci"]
+                lines.append(f"| {key} | {value['point']:.2f} | [{lo:.2f}, {hi:.2f}] |")
+    lines += ["", "## Per seed", ""]
+    lines += ["| variant | seed | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 2) + "|"]
+    for v, per_seed in scores.items():
+        for seed in sorted(per_seed):
+            cells = " | ".join(_pct(per_seed[seed].get(t, math.nan)) for t in tasks)
+            lines.append(f"| {v} | {seed} | {cells} |")
+    for path in figures:
+        lines += ["", f"![{path.stem}]({path.relative_to(root)})"]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(root: Path, suites: list[str], episodes: int, reps: int = 2000) -> dict[str, Any]:
+    """report.md, report.html, report.json and figures/ in the sweep folder."""
+    plan = load_plan(root)
+    scores = task_scores(root, plan, suites, episodes)
+    tasks = [TEST_TASK, *suites]
+    curve_data = curves(root, plan)
+    stats = statistics(scores, tasks, reps) if scores else None
+    figures = _figures(stats, curve_data, root / "figures", reps) if stats else []
+    text = markdown(root, plan, scores, stats, figures)
+    write_text_atomically(root / "report.md", text)
+    write_text_atomically(root / "report.html", _html(text, root))
+    data: dict[str, Any] = {
+        "scores": {v: {str(k): s for k, s in d.items()} for v, d in scores.items()},
+        "statistics": stats,
+    }
+    write_text_atomically(root / "report.json", json.dumps(data, indent=1) + "\n")
+    return data
+
+
+def _html(markdown_text: str, root: Path) -> str:
+    """The markdown as a self-contained page: tables as tables, figures embedded."""
+    import base64
+
+    body: list[str] = []
+    table: list[list[str]] = []
+
+    def flush() -> None:
+        if table:
+            head, *rows = [r for r in table if not set("".join(r)) <= set("-")]
+            body.append(
+                "<table><thead><tr>"
+                + "".join(f"<th>{html.escape(c)}</th>" for c in head)
+                + "</tr></thead><tbody>"
+                + "".join(
+                    "<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+                    for r in rows
+                )
+                + "</tbody></table>"
+            )
+            table.clear()
+
+    for line in markdown_text.splitlines():
+        if line.startswith("|"):
+            table.append([c.strip() for c in line.strip("|").split("|")])
+            continue
+        flush()
+        if line.startswith("## "):
+            body.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("# "):
+            body.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line.startswith("!["):
+            alt, _, rest = line[2:].partition("](")
+            data = base64.b64encode((root / rest.rstrip(")")).read_bytes()).decode("ascii")
+            body.append(
+                f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+                "</figure>"
+            )
+        elif line:
+            body.append(f"<p>{html.escape(line)}</p>")
+    flush()
+    style = (
+        "body{font-family:system-ui,sans-serif;max-width:60rem;margin:2rem auto;padding:0 1rem}"
+        "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:.2rem .5rem}"
+        "img{max-width:100%}"
+    )
+    return (
+        f'<!doctype html><html lang="en"><head><meta charset="utf-8"><title>'
+        f"{html.escape(root.name)}</title><style>{style}</style></head><body>"
+        + "".join(body)
+        + "</body></html>\n"
+    )

@@ -1,0 +1,142 @@
+"""Sweeps on real Ray: a two-node cluster on loopback with a worker killed mid-trial, and a
+local sweep interrupted (Ctrl-C) then resumed. Both run inside private network and PID
+namespaces (``npprl.sweep.isolate``): Ray listens on loopback only, and every process it
+starts ends with the test's."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray", reason="the sweep extra (pip install -e '.[sweep]')")
+
+from npprl.sweep import isolate
+
+from .cluster_scenario import TINY
+
+HERE = Path(__file__).parent
+WRAP = isolate.command(["true"])
+needs_namespaces = pytest.mark.skipif(
+    WRAP is None, reason="no user/network namespaces here (unshare -rn)"
+)
+ENV = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "OMP_NUM_THREADS": "1"}
+RUN_FILES = {"actor", "checkpoints", "config.toml", "eval.json", "model.zip", "progress.csv"}
+
+
+@needs_namespaces
+@pytest.mark.timeout(1200)
+def test_two_node_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    cmd = isolate.command([sys.executable, str(HERE / "cluster_scenario.py"), str(out)])
+    assert cmd is not None
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=1100, env=ENV)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert result["returncode"] == 0, result["stderr_tail"]
+    assert result["killed"], "no trial was caught mid-run"
+    assert len(result["attempts"]) == 4
+    for name, tried in result["attempts"].items():
+        assert tried[-1]["status"] == "finished", (name, tried)
+        assert set(result["runs"][name]) >= RUN_FILES, (name, result["runs"][name])
+    killed = result["attempts"][result["killed"]]
+    assert len(killed) >= 2  # Tune retried it ...
+    assert killed[1]["from_checkpoint"] is True  # ... from its last checkpoint
+    assert killed[0]["pid"] != killed[1]["pid"]
+
+
+def _sweep(out: Path, *extra: str) -> list[str]:
+    cpus = str(os.cpu_count() or 1)  # one trial at a time
+    return [
+        *(sys.executable, "-m", "npprl.cli", "sweep", "--seeds", "0-2", "--out", str(out)),
+        *("--cpus-per-trial", cpus, "--checkpoint-every-min", "0.05", *TINY, *extra),
+    ]
+
+
+def _attempts(out: Path) -> dict[str, list[dict[str, object]]]:
+    found = {}
+    for path in (out / "trials").glob("*.json"):
+        try:
+            found[path.stem] = json.loads(path.read_text())["attempts"]
+        except (OSError, ValueError):
+            continue
+    return found
+
+
+@needs_namespaces
+@pytest.mark.timeout(1200)
+def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    log = (tmp_path / "first.log").open("w")
+    proc = subprocess.Popen(
+        _sweep(out), env=ENV, start_new_session=True, stdout=log, stderr=subprocess.STDOUT
+    )
+    deadline = time.monotonic() + 900
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.5)
+            tried = _attempts(out)
+            done = [n for n, a in tried.items() if a[-1].get("status") == "finished"]
+            running = [
+                n
+                for n, a in tried.items()
+                if a[-1].get("status") == "started"
+                and (out / "runs" / n / "checkpoints" / "last.pt").is_file()
+            ]
+            if done and running:
+                os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C at a terminal
+                break
+        proc.wait(timeout=180)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=60)
+        log.close()
+    assert proc.returncode != 0, (tmp_path / "first.log").read_text()[-2000:]
+    finished = {n for n in _attempts(out) if (out / "runs" / n / "eval.json").is_file()}
+    assert finished and len(finished) < 3, finished
+    stamps = {n: (out / "runs" / n / "eval.json").stat().st_mtime_ns for n in finished}
+    before = _attempts(out)
+
+    again = subprocess.run(
+        _sweep(out, "--resume"), env=ENV, capture_output=True, text=True, timeout=900
+    )
+    assert again.returncode == 0, again.stderr[-2000:]
+    after = _attempts(out)
+    assert len(after) == 3
+    for name in finished:  # not trained again
+        assert (out / "runs" / name / "eval.json").stat().st_mtime_ns == stamps[name]
+        assert after[name] == before[name]
+    for name in set(after) - finished:
+        assert after[name][-1]["status"] == "finished"
+        assert (out / "runs" / name / "eval.json").is_file()
+    resumed = [a[-1] for n, a in after.items() if n not in finished and len(a) > 1]
+    assert any(a["from_checkpoint"] for a in resumed)
+
+
+def test_a_resume_with_other_options_is_refused(tmp_path: Path) -> None:
+    from npprl.cli import main
+
+    out = tmp_path / "sweep"
+    from npprl.sweep import plan as plans
+
+    plan = plans.SweepPlan("fast", (0, 1), {"base": {}}, 100, 1)
+    plans.save_plan(out, plan, ["npprl", "sweep"])
+    assert main(["sweep", "--seeds", "0-2", "--out", str(out), "--resume"]) == 2
+    assert main(["sweep", "--seeds", "0-1", "--out", str(out)]) == 2  # not empty
+
+
+def test_bad_sweep_flags_name_the_value(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    from npprl.cli import main
+
+    assert main(["sweep", "--seeds", "9-1", "--out", str(tmp_path / "s")]) == 2
+    assert "--seeds '9-1'" in capsys.readouterr().err
+    assert main(["sweep", "--grid", "gamma=2", "--out", str(tmp_path / "s")]) == 2
+    assert "gamma" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()  # nothing written

@@ -1,0 +1,95 @@
+"""A sweep's plan: seeds and grids parsed with errors that name the value, variants named by
+their values, the plan kept as JSON (no pickle), resumable only with the same options."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from npprl.sweep import plan as plans
+
+
+def test_seeds_are_ranges_and_lists_without_repeats() -> None:
+    assert plans.parse_seeds("0-3") == (0, 1, 2, 3)
+    assert plans.parse_seeds("5,1-2,5") == (5, 1, 2)
+    for bad in ("", "a", "3-1", "-1", "1.5"):
+        with pytest.raises(ValueError, match="--seeds"):
+            plans.parse_seeds(bad)
+    with pytest.raises(ValueError, match="at most"):
+        plans.parse_seeds("0-5000")
+
+
+def test_grid_values_are_typed_by_the_preset_field() -> None:
+    grid = plans.parse_grid(
+        ["learning_rate=1e-3,3e-4", "actor-net=64x64,128x128", "observe_devices=true"],
+        ["future", "off"],
+    )
+    assert grid == {
+        "learning_rate": [1e-3, 3e-4],
+        "actor_net": [(64, 64), (128, 128)],
+        "observe_devices": [True],
+        "her": ["future", "off"],
+    }
+    variants = plans.variants_of(grid)
+    assert len(variants) == 8
+    assert "learning_rate-0.001_actor_net-64x64_observe_devices-True_her-off" in variants
+    assert plans.variants_of({}) == {"base": {}}
+
+
+@pytest.mark.parametrize(
+    ("items", "her", "message"),
+    [
+        (["batch_size=abc"], None, "batch_size=abc: need an integer"),
+        (["her=sometimes"], None, "need one of future, paper, off"),
+        (["no_such_field=1"], None, "not a preset field"),
+        (["learning_rate"], None, "need FIELD=V1,V2"),
+        (["gamma=0.9", "gamma=0.8"], None, "given twice"),
+        (["her=off"], ["future"], "give one"),
+        (["observe_devices=maybe"], None, "true or false"),
+    ],
+)
+def test_bad_grid_is_refused_naming_the_value(
+    items: list[str], her: list[str] | None, message: str
+) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        plans.parse_grid(items, her)
+
+
+def test_invalid_variant_is_refused_before_anything_runs() -> None:
+    plan = plans.SweepPlan("fast", (0,), {"lr-2": {"learning_rate": 2.0}}, 10, 1)
+    with pytest.raises(ValueError, match=r"variant lr-2: .*learning_rate = 2\.0"):
+        plan.check()
+
+
+def test_plan_round_trips_through_json(tmp_path: Path) -> None:
+    variants = plans.variants_of(plans.parse_grid(["actor_net=64x64"], ["future", "off"]))
+    plan = plans.SweepPlan("fast", (0, 1), variants, 5, 2)
+    plans.save_plan(tmp_path, plan, ["npprl", "sweep"])
+    loaded = plans.load_plan(tmp_path)
+    assert loaded == plan
+    assert [t.name for t in loaded.trials] == [
+        "actor_net-64x64_her-future-seed0",
+        "actor_net-64x64_her-future-seed1",
+        "actor_net-64x64_her-off-seed0",
+        "actor_net-64x64_her-off-seed1",
+    ]
+    trial = loaded.trials[2]
+    assert loaded.preset_for(trial).her == "off"
+    assert loaded.preset_for(trial).actor_net == (64, 64)
+    assert not plans.finished(tmp_path, trial)
+    (tmp_path / "runs" / trial.name).mkdir(parents=True)
+    (tmp_path / "runs" / trial.name / "eval.json").write_text("{}")
+    assert plans.finished(tmp_path, trial)
+
+
+def test_a_damaged_plan_is_refused_in_one_line(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match=r"no sweep\.json"):
+        plans.load_plan(tmp_path)
+    (tmp_path / "sweep.json").write_text('{"version": 1}')
+    with pytest.raises(ValueError, match="damaged"):
+        plans.load_plan(tmp_path)
+    (tmp_path / "sweep.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match="not an object"):
+        plans.load_plan(tmp_path)
