@@ -53,6 +53,7 @@ def test_report_ranks_with_intervals_and_names_the_unfinished(tmp_path: Path) ->
     assert profile[0] == 1.0 and all(a >= b for a, b in itertools.pairwise(profile))
     text = (tmp_path / "report.md").read_text()
     assert "Unfinished (left out): her-off-seed4." in text
+    assert "Fewer than 5 runs in her-off:" in text
     assert "| her-future | 5 | 95%" in text
     assert "| her-off | 3 | 10% |" in text  # per-seed row
     html = (tmp_path / "report.html").read_text()

@@ -247,6 +247,13 @@ def markdown(
     unfinished = [t.name for t in plan.trials if not finished(root, t)]
     if unfinished:
         lines += ["", f"Unfinished (left out): {', '.join(unfinished)}."]
+    few = [v for v, n in (stats or {}).get("runs", {}).items() if n < 5]
+    if few:
+        lines += [
+            "",
+            f"Fewer than 5 runs in {', '.join(few)}: the intervals below are not worth much "
+            "(the reliable-evaluation standard asks for 5-10 runs per variant).",
+        ]
     if stats:
         lines += ["", "## Aggregates (95% stratified bootstrap intervals)", ""]
         lines += ["| variant | runs | IQM | mean |", "|---|---|---|---|"]
