@@ -187,3 +187,31 @@ def test_overwrite_checks_every_entry_of_a_run_folder(tmp_path: Path) -> None:
         with pytest.raises(cli.CliError, match="did not write"):
             cli.clear_run_folder(out)
         assert (out / extra).exists(), extra
+
+
+@pytest.mark.parametrize(("env", "expected"), [(None, 1), ("2", 2)])
+def test_train_thread_default_is_one_unless_npprl_threads_says(
+    env: str | None, expected: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """One torch thread by default (docs/benchmarks.md: a second gains little here and
+    collapses beside a busy process); NPPRL_THREADS and --threads override it."""
+    import npprl.agents.training as training
+
+    seen: list[int] = []
+
+    def fake_train(*args: Any, **kwargs: Any) -> dict[str, Any]:
+        seen.append(th.get_num_threads())
+        return {"interrupted": True, "timesteps": 0}
+
+    before = th.get_num_threads()
+    monkeypatch.setattr(training, "train", fake_train)
+    if env is None:
+        monkeypatch.delenv("NPPRL_THREADS", raising=False)
+    else:
+        monkeypatch.setenv("NPPRL_THREADS", env)
+    try:
+        assert cli.main(["train", "--out", str(tmp_path / "run")]) == 130
+        assert cli.main(["train", "--out", str(tmp_path / "run2"), "--threads", "2"]) == 130
+    finally:
+        th.set_num_threads(before)
+    assert seen == [expected, 2]

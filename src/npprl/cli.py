@@ -493,7 +493,13 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     t.add_argument("--overwrite", action="store_true", help="clear --out first")
     t.add_argument("--test-episodes", type=_positive, default=100)
-    t.add_argument("--threads", type=_positive, default=os.environ.get("NPPRL_THREADS", "2"))
+    t.add_argument(
+        "--threads",
+        type=_positive,
+        default=os.environ.get("NPPRL_THREADS", "1"),
+        help="torch threads (default 1, or NPPRL_THREADS): a second thread gains little for "
+        "these small networks and collapses next to a busy process (docs/benchmarks.md)",
+    )
     t.add_argument(
         "--checkpoint-every-min",
         type=_minutes,
