@@ -19,7 +19,7 @@ pytest.importorskip("ray", reason="the sweep extra (pip install -e '.[sweep]')")
 
 from npprl.sweep import isolate
 
-from .cluster_scenario import TINY
+from .cluster_scenario import TINY, attempts
 
 HERE = Path(__file__).parent
 WRAP = isolate.command(["true"])
@@ -59,16 +59,6 @@ def _sweep(out: Path, *extra: str) -> list[str]:
     ]
 
 
-def _attempts(out: Path) -> dict[str, list[dict[str, object]]]:
-    found = {}
-    for path in (out / "trials").glob("*.json"):
-        try:
-            found[path.stem] = json.loads(path.read_text())["attempts"]
-        except (OSError, ValueError):
-            continue
-    return found
-
-
 @needs_namespaces
 @pytest.mark.timeout(1200)
 def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> None:
@@ -81,7 +71,7 @@ def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> Non
     try:
         while time.monotonic() < deadline and proc.poll() is None:
             time.sleep(0.5)
-            tried = _attempts(out)
+            tried = attempts(out)
             done = [n for n, a in tried.items() if a[-1].get("status") == "finished"]
             running = [
                 n
@@ -99,16 +89,16 @@ def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> Non
             proc.wait(timeout=60)
         log.close()
     assert proc.returncode != 0, (tmp_path / "first.log").read_text()[-2000:]
-    finished = {n for n in _attempts(out) if (out / "runs" / n / "eval.json").is_file()}
+    finished = {n for n in attempts(out) if (out / "runs" / n / "eval.json").is_file()}
     assert finished and len(finished) < 3, finished
     stamps = {n: (out / "runs" / n / "eval.json").stat().st_mtime_ns for n in finished}
-    before = _attempts(out)
+    before = attempts(out)
 
     again = subprocess.run(
         _sweep(out, "--resume"), env=ENV, capture_output=True, text=True, timeout=900
     )
     assert again.returncode == 0, again.stderr[-2000:]
-    after = _attempts(out)
+    after = attempts(out)
     assert len(after) == 3
     for name in finished:  # not trained again
         assert (out / "runs" / name / "eval.json").stat().st_mtime_ns == stamps[name]
