@@ -77,11 +77,12 @@ def test_competitor_ends_by_itself() -> None:
 
 def test_time_to_reads_validation(tmp_path: Path) -> None:
     (tmp_path / "validation.csv").write_text(
-        "timesteps,wall_s,success_rate\n40000,300.0,0.5\n80000,600.0,0.93\n120000,900.0,0.97\n"
+        "timesteps,wall_s,success_rate\n40000,300.0,0.5\n80000,600.0,0.93\n"
+        "120000,900.0,0.9666666666666667\n"
     )
     assert time_to(tmp_path, 0.9) == (600.0, 80000)
     assert time_to(tmp_path, 0.97) == (900.0, 120000)
-    assert time_to(tmp_path, 0.99) is None
+    assert time_to(tmp_path, 0.99) is None  # 29 of 30 is 97%, not 99%
 
 
 def test_bad_numbers_are_refused(capsys: pytest.CaptureFixture[str]) -> None:

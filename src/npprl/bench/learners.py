@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import itertools
 import json
 import os
 import platform
@@ -212,6 +213,46 @@ def measure_cell(learner: str, threads: int, updates: int, steps: int) -> dict[s
     return {"learner": learner, "updates_per_s": update_rate, "env_steps_per_s": step_rate}
 
 
+def critic_floor_ms(repeat: int = 300, batch: int = 256) -> float:
+    """Milliseconds for one forward and backward pass of the ``fast`` preset's two critics
+    (plain torch, one thread, batch ``batch``): the part of every SAC update no learner
+    library can remove (an update makes about three such passes, plus the actor's)."""
+    import torch as th
+    from torch import nn
+
+    from npprl.agents import presets
+    from npprl.agents.actor import EXTRA_FEATURES
+    from npprl.agents.vec_env import SB3HeatupVecEnv
+
+    preset = presets.get("fast")
+    th.set_num_threads(1)
+    space = SB3HeatupVecEnv(num_envs=1, observe_devices=preset.observe_devices).observation_space
+    shape = space["observation"].shape  # type: ignore[index]
+    inputs = int(shape[0]) + EXTRA_FEATURES + 5  # the critic's features, and the action
+    sizes = [inputs, *preset.critic_net, 1]
+    critics = [
+        nn.Sequential(
+            *[
+                layer
+                for a, b in itertools.pairwise(sizes)
+                for layer in (nn.Linear(a, b), nn.ReLU())
+            ][:-1]
+        )
+        for _ in range(2)
+    ]
+    x = th.randn(batch, inputs)
+
+    def step() -> None:
+        th.stack([q(x).sum() for q in critics]).sum().backward()  # type: ignore[no-untyped-call]
+
+    for _ in range(20):
+        step()
+    start = time.perf_counter()
+    for _ in range(repeat):
+        step()
+    return 1000.0 * (time.perf_counter() - start) / repeat
+
+
 # ------------------------------------------------------------------------- side by side
 def cpu_name() -> str:
     """The CPU's model name (Linux), or the machine type."""
@@ -339,6 +380,8 @@ def main(argv: list[str] | None = None) -> None:
         f"# npprl learners benchmark: {cpu_name()}, "
         f"{os.cpu_count()} cores visible; {args.updates} updates, {args.steps} env steps per cell"
     )
+    floor = critic_floor_ms()
+    print(f"# fast critics, forward + backward, batch 256, 1 thread: {floor:.2f} ms")
     print(f"{'learner':>20} {'threads':>7} {'beside':>6} {'updates/s':>10} {'env steps/s':>12}")
     cells: list[dict[str, Any]] = []
     for contention in args.contention:
@@ -366,7 +409,13 @@ def main(argv: list[str] | None = None) -> None:
         )
         print(f"# {run}: validation success first >= {text}")
     if args.json:
-        report = {"machine": cpu_name(), "cores": os.cpu_count(), "cells": cells, "runs": runs}
+        report = {
+            "machine": cpu_name(),
+            "cores": os.cpu_count(),
+            "critic_floor_ms": floor,
+            "cells": cells,
+            "runs": runs,
+        }
         write_text_atomically(args.json, json.dumps(report, indent=1) + "\n")
     if args.plot:
         plot(cells, args.plot)

@@ -76,10 +76,11 @@ def measure(name: str, updates: int) -> dict[str, float]:
 
 
 def time_to(run: Path, level: float = 0.9) -> tuple[float, int] | None:
-    """(wall s, transitions) when a run's validation success first reached ``level``."""
+    """(wall s, transitions) when a run's validation success first reached ``level``, both
+    to the whole percent as reports show them (29 of 30 episodes, 96.7%, counts as 97%)."""
     with (run / "validation.csv").open() as fh:
         for row in csv.DictReader(fh):
-            if float(row["success_rate"]) >= level:
+            if round(100 * float(row["success_rate"])) >= round(100 * level):
                 return float(row["wall_s"]), int(row["timesteps"])
     return None
 
