@@ -35,6 +35,20 @@ def test_seeded_mpc_is_deterministic_and_the_seed_matters() -> None:
     assert not np.array_equal(a, c)
 
 
+def test_an_episode_runs_the_same_alone_as_in_a_batch() -> None:
+    """Its candidates come from the episode, not from its index in the batch: rerunning one
+    episode of a suite (``npprl evaluate --seed``) gives the episode the suite had."""
+
+    def record(seeds: list[int], conditions: list[str]) -> list[np.ndarray]:
+        options = [{"initial_condition": c} for c in conditions]
+        episodes = run_episodes(MPCController(), seeds, options, max_steps=12, record=True)
+        return [e.record for e in episodes if e.record is not None]
+
+    alone = record([4], ["paper-90"])[0]
+    batched = record([3, 4], ["paper-50", "paper-90"])[1]
+    np.testing.assert_array_equal(alone, batched)
+
+
 def test_meets_a_simple_target_inside_its_bands() -> None:
     (episode,) = run_episodes(
         MPCController(), [0], [{"initial_condition": STEADY, "target": NEAR}], max_steps=120
@@ -110,7 +124,9 @@ def test_settings_are_checked() -> None:
 def test_evaluation_knows_mpc() -> None:
     spec = controllers.make("mpc", seed=5)
     assert spec.name == "mpc" and isinstance(spec.act, MPCController)
-    assert spec.act.settings.seed == 5
+    # the same settings whatever the first episode's seed: an episode of a suite replays
+    # alone (npprl evaluate --seed K --episodes 1), its draws keyed by the episode itself
+    assert spec.act.settings == controllers.make("mpc", seed=20_000_000).act.settings
 
 
 @pytest.mark.slow

@@ -443,6 +443,10 @@ class CostWeights:
     """Per sample and objective (P, V, T): weight of the distance outside the aim band."""
     aim: float = 0.5
     """Aim band as a fraction of the tolerance band (0.5: inside half the band costs 0)."""
+    edge: float = 0.0
+    """Per sample and objective outside its whole tolerance band (where success is
+    counted): a step on top of the linear distance, so that a plan keeps a met value in its
+    band rather than trade it for margin or travel."""
     terminal: float = 10.0
     """Extra weight of the distance at the horizon's end (as ``objective``)."""
     margin: float = 5.0
@@ -481,7 +485,8 @@ def score(
     tgt = np.asarray(targets, dtype=np.float64).reshape(m, 1, 1, 3)
     values = np.stack([pred.pressure_kgcm2, pred.level_pct, pred.temperature_c], axis=-1)
     distance = np.abs(values - tgt) / mdp.TOLERANCE
-    outside = np.maximum(distance - weights.aim, 0.0) * np.asarray(weights.objective)
+    outside = np.maximum(distance - weights.aim, 0.0) + weights.edge * (distance > 1.0)
+    outside = outside * np.asarray(weights.objective)
     objective = outside.sum(axis=(2, 3))
     terminal = weights.terminal * outside[:, :, -1].sum(axis=-1)
 

@@ -164,6 +164,14 @@ def inner_loops(
     return np.where(np.abs(out - now) < s.deadband, now, out)
 
 
+def _episode_key(targets: NDArray[np.float64], state: NDArray[np.float64]) -> list[int]:
+    """What seeds a plant's sampling for the episode starting now: the bits of its targets
+    and plant state, so an episode draws the same candidates whatever batch runs it (and
+    whichever index it has there)."""
+    words = np.ascontiguousarray(np.concatenate([targets, state]), dtype=np.float64)
+    return [int(w) for w in words.view(np.uint32)]
+
+
 def _dead(error: NDArray[np.float64], zone: float) -> NDArray[np.float64]:
     """The error beyond ±zone (0 inside)."""
     return np.sign(error) * np.maximum(np.abs(error) - zone, 0.0)
@@ -178,7 +186,8 @@ class MPCController:
     """Batched MPC. Bind it to the batch it drives (``bind``, done by
     ``npprl.envs.rollout.run_episodes`` and the console), then call it like any controller:
     observation in, actions in [−1, 1] out. Seeded: the same seed, batch and episodes give
-    the same actions, bit for bit."""
+    the same actions, bit for bit; an episode's own candidates are drawn from its initial
+    state and targets, so it runs the same alone as in any batch."""
 
     def __init__(self, settings: MPCSettings | None = None) -> None:
         self.settings = settings or MPCSettings()
@@ -238,14 +247,19 @@ class MPCController:
         self.expected_p[restarted] = np.nan
         for i in np.flatnonzero(restarted).tolist():
             self._models[i] = s.model
-        for i in np.flatnonzero(restarted | (self.episode < 0)).tolist():
-            self.episode[i] += 1
-            self.rngs[i] = np.random.default_rng([s.seed, i, int(self.episode[i])])
+        starting = np.flatnonzero(restarted | (self.episode < 0))
+        if starting.size:
+            rows = core.plant.get_state().rows
+            for i in starting.tolist():
+                self.episode[i] += 1
+                key = _episode_key(core.targets[i], rows[i])
+                self.rngs[i] = np.random.default_rng([s.seed, *key])
         self.last_time = t.copy()
         active = np.ones(n, dtype=bool) if self.active is None else self.active
         due = active & (~self.has_plan | (t - self.plan_time >= s.replan_s))
-        if due.any():
-            self._replan(np.flatnonzero(due), core)
+        for group in (due & ~self.has_plan, due & self.has_plan):  # first plans: more rounds
+            if group.any():
+                self._replan(np.flatnonzero(group), core)
         offsets = np.cumsum(s.block_s)
         block = np.minimum(
             np.searchsorted(offsets, t - self.plan_time, side="right"), len(s.block_s) - 1
@@ -315,8 +329,7 @@ class MPCController:
         m, b, k = idx.size, len(s.block_s), s.samples
         self._estimate_heat(idx, core)
         models = [self._models[i] for i in idx.tolist() for _ in range(k)]
-        first = ~self.has_plan[idx]
-        rounds = s.first_rounds if first.any() else s.rounds
+        rounds = s.rounds if self.has_plan[idx].all() else s.first_rounds
         mean = self._warm_start(idx, core)
         std = np.broadcast_to(np.asarray(s.std), (m, b, N_VARS)).copy()
         best = mean.copy()

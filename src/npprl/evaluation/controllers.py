@@ -46,8 +46,8 @@ def make(
         return _actor(load_pretrained(name), spec)
     if spec == "pi":
         return ControllerSpec("pi", PIController(None, heatup_rate_limit_c_per_h), False)
-    if spec == "mpc":
-        return ControllerSpec("mpc", MPCController(MPCSettings(seed=seed)), False)
+    if spec == "mpc":  # seeded per episode, from the episode itself: ``seed`` is not needed
+        return ControllerSpec("mpc", MPCController(MPCSettings()), False)
     if spec == "random":
         rng = np.random.default_rng(seed)
         return ControllerSpec(
