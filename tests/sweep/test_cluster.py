@@ -53,9 +53,10 @@ def test_two_node_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
 
 def _sweep(out: Path, *extra: str) -> list[str]:
     cpus = str(os.cpu_count() or 1)  # one trial at a time
+    longer = [*TINY, "--timesteps", "2500"]  # argparse: the last --timesteps counts
     return [
         *(sys.executable, "-m", "npprl.cli", "sweep", "--seeds", "0-2", "--out", str(out)),
-        *("--cpus-per-trial", cpus, "--checkpoint-every-min", "0.05", *TINY, *extra),
+        *("--cpus-per-trial", cpus, "--checkpoint-every-min", "0.05", *longer, *extra),
     ]
 
 
@@ -93,6 +94,12 @@ def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> Non
     assert finished and len(finished) < 3, finished
     stamps = {n: (out / "runs" / n / "eval.json").stat().st_mtime_ns for n in finished}
     before = attempts(out)
+    # (a short trial may also have finished while the sweep was stopping: it is in finished)
+    stopped = [
+        n
+        for n in before
+        if n not in finished and (out / "runs" / n / "checkpoints" / "last.pt").is_file()
+    ]
 
     again = subprocess.run(
         _sweep(out, "--resume"), env=ENV, capture_output=True, text=True, timeout=900
@@ -106,8 +113,8 @@ def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> Non
     for name in set(after) - finished:
         assert after[name][-1]["status"] == "finished"
         assert (out / "runs" / name / "eval.json").is_file()
-    resumed = [a[-1] for n, a in after.items() if n not in finished and len(a) > 1]
-    assert any(a["from_checkpoint"] for a in resumed)
+    for name in stopped:  # stopped after a checkpoint: the resume goes on from it
+        assert after[name][-1]["from_checkpoint"] is True, (name, after[name])
 
 
 def test_a_resume_with_other_options_is_refused(tmp_path: Path) -> None:
