@@ -326,7 +326,8 @@ def _sweep(args: argparse.Namespace) -> int:
             checkpoint_every_s=60.0 * args.checkpoint_every_min,
             max_failures=args.max_failures,
         )
-    except (CliError, FileNotFoundError, ValueError) as exc:
+    except (CliError, ConnectionError, FileNotFoundError, ValueError) as exc:
+        # ConnectionError: no Ray cluster at --address (sweep.json is kept for --resume)
         print(f"npprl sweep: {exc}", file=sys.stderr)
         return 2
     unfinished = [name for name, t in done.items() if not t["finished"]]

@@ -60,6 +60,8 @@ def trial_main(config: dict[str, Any]) -> None:
     trial = next(t for t in plan.trials if t.name == config["trial"])
     th.set_num_threads(int(config["threads"]))
     out = root / "runs" / trial.name
+    run = RunDir(out)
+    resume = run.last.is_file()
     attempt = _note_attempt(
         root,
         trial,
@@ -67,10 +69,8 @@ def trial_main(config: dict[str, Any]) -> None:
         pid=os.getpid(),
         node=socket.gethostname(),
         started=time.time(),
+        from_checkpoint=resume,
     )
-    run = RunDir(out)
-    resume = run.last.is_file()
-    _note_attempt(root, trial, from_checkpoint=resume)
     if not finished(root, trial):
         if not resume and out.exists() and any(out.iterdir()):
             aside = root / "incomplete" / f"{trial.name}-attempt{attempt - 1}"
