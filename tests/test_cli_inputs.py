@@ -75,6 +75,7 @@ def _matrix(tmp: Path) -> list[tuple[list[str], str]]:
         for f in ("actor.pt", "actor.json"):
             (report_run / "actor" / f).write_bytes((folder / f).read_bytes())
         cases.append((["report", str(report_run)], expect))
+        cases.append((["export", str(folder), "--onnx", str(tmp / f"{name}.onnx")], expect))
     cases += [
         (["evaluate", "--controller", "nope"], "controller 'nope'"),
         (["evaluate", "--suite", "nope"], "unknown suite"),
@@ -95,6 +96,11 @@ def _matrix(tmp: Path) -> list[tuple[list[str], str]]:
             ],
             "--out",
         ),
+        (["export", str(tmp / "missing"), "--onnx", str(tmp / "x.onnx")], "no actor.json"),
+        (["export", "pretrained:nope", "--onnx", str(tmp / "x.onnx")], "no pretrained agent"),
+        (["export", "pretrained", "--onnx", str(tmp)], "is a folder"),
+        (["export", "pretrained", "--onnx", str(a_file / "x.onnx")], "--onnx"),
+        (["export", "pretrained"], "--onnx"),
         (["console", "--port", "70000"], "port number"),
         (["console", "--port", "-1"], "port number"),
         (["console", "--port", "http"], "port number"),

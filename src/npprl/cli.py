@@ -401,6 +401,33 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _export(args: argparse.Namespace) -> int:
+    from npprl.agents.actor import ActorPolicy
+    from npprl.agents.pretrained import PRETRAINED, pretrained_dir
+    from npprl.evaluation.controllers import actor_dir
+
+    try:
+        if args.source == "pretrained" or args.source.startswith("pretrained:"):
+            folder = pretrained_dir(args.source.partition(":")[2] or PRETRAINED)
+        else:
+            folder = actor_dir(Path(args.source))
+        policy = ActorPolicy.load(folder)
+        _writable_file(args.onnx, "--onnx")
+        from npprl.agents.onnx_export import export, max_difference
+
+        path = export(policy, args.onnx)
+    except (CliError, FileNotFoundError, ValueError, ImportError) as exc:
+        print(f"npprl export: {exc}", file=sys.stderr)
+        return 2
+    worst = max_difference(policy, path)
+    print(f"wrote {path} ({path.stat().st_size:,} bytes) from {folder}")
+    print(f"onnxruntime vs torch on 8 episodes x 60 decisions: max |difference| {worst:.1e}")
+    if worst > 1e-5:
+        print("npprl export: the ONNX actor differs from the torch one by > 1e-5", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _report(args: argparse.Namespace) -> int:
     from npprl.evaluation.report import write_report
 
@@ -561,6 +588,12 @@ def main(argv: list[str] | None = None) -> int:
         help="pass every action through the safety shield (npprl.control.shield)",
     )
     e.set_defaults(func=_evaluate)
+    x = sub.add_parser(
+        "export", help="write a trained actor as ONNX, to run without PyTorch (onnx extra)"
+    )
+    x.add_argument("source", help="a run folder, an actor folder, or pretrained / pretrained:NAME")
+    x.add_argument("--onnx", type=Path, required=True, help="the .onnx file to write")
+    x.set_defaults(func=_export)
     r = sub.add_parser("report", help="write one self-contained HTML report of a run")
     r.add_argument("run", type=Path, help="a run folder of npprl train")
     r.add_argument("--out", type=Path, help="default: RUN/report.html")

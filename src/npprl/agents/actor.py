@@ -14,7 +14,9 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
+from npprl.deploy import make_env
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
+from npprl.registration import ENV_ID
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
 DEVIATION_CLIP = 10.0
@@ -65,6 +67,11 @@ class ActorPolicy:
         self.observe_devices = bool(card["observe_devices"])
         self._rng = th.Generator().manual_seed(int(card.get("seed", 0)))
 
+    def make_env(self, **overrides: Any) -> Any:
+        """The environment this actor was trained for: ``gymnasium.make(ENV_ID, ...)`` with
+        its observation layout; ``overrides`` are passed on."""
+        return make_env(self.card, **overrides)
+
     def predict(
         self,
         observation: dict[str, Any],
@@ -80,7 +87,8 @@ class ActorPolicy:
         if obs.shape[-1] != expected:
             raise ValueError(
                 f"observation of size {obs.shape[-1]}: this actor was trained on "
-                f"{expected} features (observe_devices={self.observe_devices})"
+                f"{expected} features; make its environment with make_env() "
+                f"(gymnasium.make({ENV_ID!r}, observe_devices={self.observe_devices}))"
             )
         tensors = [
             th.as_tensor(np.atleast_2d(np.asarray(observation[k], dtype=np.float32)))

@@ -2,7 +2,8 @@
 
     python -m npprl.agents.ship runs/fast-seed0 [--name fast]
 
-Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/`` and writes
+Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/``, exports
+``actor.onnx`` from them (``npprl export``: the agent without PyTorch) and writes
 ``card.json`` next to them: the training command, seed, preset, wall time and the run's test
 evaluation (from RUN/eval.json), so that the shipped weights say how they were made.
 """
@@ -16,6 +17,8 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from npprl.agents.actor import ActorPolicy
+from npprl.agents.onnx_export import export
 from npprl.registration import ENV_ID
 
 PACKAGE_DIR = Path(__file__).parent / "pretrained"
@@ -35,6 +38,7 @@ def ship(run: Path, name: str = "fast") -> Path:
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
     shutil.copy2(actor / "actor.json", target / "actor.json")
+    export(ActorPolicy.load(target), target / "actor.onnx")
     evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
     with (run / "config.toml").open("rb") as fh:
         config = tomllib.load(fh)

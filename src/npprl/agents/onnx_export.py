@@ -1,0 +1,123 @@
+"""Export a trained actor to ONNX: the deterministic policy, deployable without PyTorch.
+
+    npprl export RUN --onnx actor.onnx        (RUN: a run folder, an actor folder, or
+                                               pretrained / pretrained:NAME)
+
+The graph is built operator by operator from the actor's weights (no tracing, so nothing
+about it depends on a torch exporter's version): the goal-deviation features of
+``npprl.agents.actor.goal_features``, the MLP (Gemm + Relu), and ``tanh`` of the mean, the
+action ``predict(obs, deterministic=True)`` gives. Inputs ``observation`` (N, d),
+``achieved_goal`` (N, 3) and ``desired_goal`` (N, 3), float32, any batch size N; output
+``action`` (N, 5) in [-1, 1]. The actor's card (``actor.json``) rides along as metadata
+(``npprl.card``), so the file alone says which environment it needs; ``npprl.deploy`` runs it
+with onnxruntime. Needs the ``onnx`` extra (``pip install -e ".[onnx]"``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from torch import nn
+
+from npprl.agents.actor import DEVIATION_CLIP, ActorPolicy
+from npprl.deploy import CARD_KEY, INPUTS
+
+OPSET = 17
+OUTPUT = "action"
+
+
+def _onnx() -> Any:
+    try:
+        import onnx
+    except ImportError:
+        raise ImportError('ONNX export needs the onnx package: pip install -e ".[onnx]"') from None
+    return onnx
+
+
+def to_onnx(policy: ActorPolicy) -> Any:
+    """The actor's deterministic policy as an ``onnx.ModelProto`` (checked by onnx's
+    checker)."""
+    onnx = _onnx()
+    from onnx import TensorProto, helper, numpy_helper
+
+    actor = policy.actor
+    linears = [m for m in actor.latent if isinstance(m, nn.Linear)] + [actor.mu]
+    obs_dim = linears[0].in_features - 9
+    f32 = np.float32
+    inits = [
+        numpy_helper.from_array(actor.scale.detach().numpy().astype(f32), "goal_scale"),
+        numpy_helper.from_array(np.array(-DEVIATION_CLIP, f32), "clip_low"),
+        numpy_helper.from_array(np.array(DEVIATION_CLIP, f32), "clip_high"),
+        numpy_helper.from_array(np.array(5.0, f32), "five"),
+    ]
+    nodes = [
+        helper.make_node("Sub", ["desired_goal", "achieved_goal"], ["gap"]),
+        helper.make_node("Mul", ["gap", "goal_scale"], ["gap_scaled"]),
+        helper.make_node("Clip", ["gap_scaled", "clip_low", "clip_high"], ["gap_clipped"]),
+        helper.make_node("Div", ["gap_clipped", "five"], ["deviation"]),
+        helper.make_node(
+            "Concat", ["observation", "achieved_goal", "desired_goal", "deviation"], ["x0"], axis=1
+        ),
+    ]
+    x = "x0"
+    for j, layer in enumerate(linears):
+        inits += [
+            numpy_helper.from_array(layer.weight.detach().numpy().astype(f32), f"w{j}"),
+            numpy_helper.from_array(layer.bias.detach().numpy().astype(f32), f"b{j}"),
+        ]
+        last = j == len(linears) - 1
+        out = "mean" if last else f"h{j}"
+        nodes.append(helper.make_node("Gemm", [x, f"w{j}", f"b{j}"], [out], transB=1))
+        if not last:
+            nodes.append(helper.make_node("Relu", [out], [f"x{j + 1}"]))
+            x = f"x{j + 1}"
+    nodes.append(helper.make_node("Tanh", ["mean"], [OUTPUT]))
+    inputs = [
+        helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", width])
+        for name, width in zip(INPUTS, (obs_dim, 3, 3), strict=True)
+    ]
+    outputs = [helper.make_tensor_value_info(OUTPUT, TensorProto.FLOAT, ["batch", 5])]
+    graph = helper.make_graph(nodes, "npprl_actor", inputs, outputs, inits)
+    model = helper.make_model(
+        graph,
+        opset_imports=[helper.make_opsetid("", OPSET)],
+        producer_name="npprl",
+        doc_string="npprl actor: deterministic action tanh(mean) of a SAC+HER policy",
+    )
+    model.ir_version = 8  # readable by onnxruntime >= 1.10
+    helper.set_model_props(model, {CARD_KEY: json.dumps(policy.card, sort_keys=True)})
+    onnx.checker.check_model(model, full_check=True)
+    return model
+
+
+def export(policy: ActorPolicy, path: str | Path) -> Path:
+    """Write the actor's ONNX file to ``path`` (its folder must exist)."""
+    path = Path(path)
+    model = to_onnx(policy)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_bytes(model.SerializeToString())
+    tmp.replace(path)  # a reader never sees half a file
+    return path
+
+
+def max_difference(policy: ActorPolicy, path: str | Path, envs: int = 8, steps: int = 60) -> float:
+    """Largest |onnxruntime action − torch action| over ``envs`` episodes (seeds 0..envs-1)
+    of ``steps`` decisions each, driven by the torch actor: what ``npprl export`` checks."""
+    from npprl.deploy import OnnxPolicy
+    from npprl.envs.vector import HeatupVectorEnv
+
+    runtime = OnnxPolicy(path)
+    env = HeatupVectorEnv(num_envs=envs, observe_devices=policy.observe_devices)
+    obs, _ = env.reset(seed=0)
+    worst = 0.0
+    for _ in range(steps):
+        ours, _ = policy.predict(obs)
+        theirs, _ = runtime.predict(obs)
+        worst = max(worst, float(np.abs(ours - theirs).max()))
+        obs, *_ = env.step(ours)
+    env.close()
+    return worst

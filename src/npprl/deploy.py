@@ -1,0 +1,115 @@
+"""Run an exported actor without PyTorch: onnxruntime and NumPy only.
+
+    from npprl.deploy import load_onnx_pretrained
+    agent = load_onnx_pretrained()            # the shipped agent's actor.onnx
+    env = agent.make_env()                    # the environment it was trained for
+    obs, _ = env.reset(seed=0)
+    action, _ = agent.predict(obs)
+
+``npprl export`` writes such files (``npprl.agents.onnx_export``); this module imports
+neither torch nor Stable-Baselines3. Needs ``onnxruntime`` (the ``onnx`` extra).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from npprl.registration import ENV_ID
+
+CARD_KEY = "npprl.card"
+INPUTS = ("observation", "achieved_goal", "desired_goal")
+PRETRAINED_DIR = Path(__file__).parent / "agents" / "pretrained"
+
+
+def env_kwargs(card: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of ``gymnasium.make(ENV_ID, ...)`` an actor with this card
+    needs: its observation layout (whether it sees the device positions)."""
+    return {"observe_devices": bool(card["observe_devices"])}
+
+
+def make_env(card: dict[str, Any], **overrides: Any) -> gym.Env[Any, Any]:
+    """The environment the actor with this card acts in; ``overrides`` go to
+    ``gymnasium.make`` too (e.g. ``heatup_rate_limit_c_per_h``)."""
+    import npprl  # noqa: F401  (registers the environments)
+
+    return gym.make(ENV_ID, **{**env_kwargs(card), **overrides})
+
+
+class OnnxPolicy:
+    """``predict(obs, deterministic=True)`` of an exported actor, for a single or a batched
+    Dict observation, as ``npprl.agents.ActorPolicy`` gives it (deterministic only: the
+    file holds the mean action)."""
+
+    def __init__(self, path: str | Path, threads: int = 1) -> None:
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise ImportError(
+                'running an ONNX actor needs onnxruntime: pip install -e ".[onnx]"'
+            ) from None
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"{self.path}: no such file")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(
+                str(self.path), options, providers=["CPUExecutionProvider"]
+            )
+            meta = self.session.get_modelmeta().custom_metadata_map
+            self.card: dict[str, Any] = json.loads(meta[CARD_KEY])
+            self.observe_devices = bool(self.card["observe_devices"])
+        except Exception as exc:  # not ONNX, truncated, or not written by npprl export
+            first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
+            raise ValueError(
+                f"{self.path}: not an actor written by npprl export ({type(exc).__name__}: {first})"
+            ) from None
+        shape = self.session.get_inputs()[0].shape
+        self.observation_dim = int(shape[1])
+
+    def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
+        """The environment this actor was trained for (see ``make_env``)."""
+        return make_env(self.card, **overrides)
+
+    def predict(
+        self,
+        observation: dict[str, Any],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], None]:
+        if not deterministic:
+            raise ValueError("an exported actor holds the deterministic action only")
+        arrays = {k: np.atleast_2d(np.asarray(observation[k], dtype=np.float32)) for k in INPUTS}
+        single = np.asarray(observation["observation"]).ndim == 1
+        size = arrays["observation"].shape[-1]
+        if size != self.observation_dim:
+            raise ValueError(
+                f"observation of size {size}: this actor was trained on "
+                f"{self.observation_dim} features; make its environment with "
+                f"make_env() (gymnasium.make({ENV_ID!r}, "
+                f"observe_devices={self.observe_devices}))"
+            )
+        (action,) = self.session.run(["action"], arrays)
+        out = np.asarray(action, dtype=np.float32)
+        return (out[0] if single else out), None
+
+
+def load_onnx(path: str | Path) -> OnnxPolicy:
+    """An exported actor (a file of ``npprl export``)."""
+    return OnnxPolicy(path)
+
+
+def load_onnx_pretrained(name: str = "fast") -> OnnxPolicy:
+    """The shipped agent's ONNX file (``npprl/agents/pretrained/NAME/actor.onnx``)."""
+    path = PRETRAINED_DIR / name / "actor.onnx"
+    if not path.exists():
+        raise FileNotFoundError(f"no ONNX file for the pretrained agent {name!r} ({path})")
+    return OnnxPolicy(path)
