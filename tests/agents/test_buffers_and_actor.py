@@ -7,6 +7,7 @@ import pytest
 
 from npprl.agents import FAST, ActorPolicy
 from npprl.agents.buffers import PAPER_HER_OFFSET, PaperHerReplayBuffer
+from npprl.agents.checkpoints import load_buffer, save_buffer
 from npprl.agents.training import build_model
 from npprl.agents.vec_env import SB3HeatupVecEnv
 
@@ -75,3 +76,23 @@ def test_actor_refuses_the_wrong_observation() -> None:
     obs = SB3HeatupVecEnv(num_envs=1, observe_devices=False).reset()
     with pytest.raises(ValueError, match="observe_devices=True"):
         actor.predict(obs)
+
+
+def test_saved_buffer_keeps_what_relabelling_reads(tmp_path: Path) -> None:
+    """The operator reward's device cost (and the heat-up-rate violation) live in the infos
+    HER passes to compute_reward: a resumed run must relabel with them too."""
+    preset = FAST.replace(n_envs=2, learning_starts=800, buffer_size=2000, reward="operator")
+    env = SB3HeatupVecEnv(num_envs=2, observe_devices=True, reward="operator")
+    model = build_model(preset, env, 0, None)
+    model.learn(total_timesteps=720)  # collect only: one whole episode per env
+    buffer = model.replay_buffer
+    save_buffer(buffer, tmp_path / "buffer.npz")
+    fresh = build_model(preset, SB3HeatupVecEnv(num_envs=2, observe_devices=True), 1, None)
+    with pytest.warns(UserWarning, match="truncated"):  # the episodes still running are cut
+        load_buffer(fresh.replay_buffer, tmp_path / "buffer.npz")
+    n = buffer.pos
+    costs = [[i.get("device_cost", 0.0) for i in row] for row in buffer.infos[:n]]
+    again = [[i.get("device_cost", 0.0) for i in row] for row in fresh.replay_buffer.infos[:n]]
+    assert np.asarray(costs).max() > 0 and costs == again
+    batch = fresh.replay_buffer.sample(64)  # relabelled rewards carry the cost
+    assert float(batch.rewards.max()) < 30.1

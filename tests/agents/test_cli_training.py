@@ -14,6 +14,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import torch as th
 
@@ -56,6 +57,24 @@ def test_tiny_run_writes_the_whole_run_folder(tmp_path: Path) -> None:
     # refusing to overwrite a run by accident
     again = npprl_cli("train", "--out", str(out), *TINY)
     assert again.returncode == 2 and "not empty" in again.stderr
+
+
+@pytest.mark.slow
+def test_whole_task_and_operator_reward_through_the_cli(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    extra = ["--task", "whole", "--reward", "operator"]
+    result = npprl_cli("train", "--out", str(out), *TINY, *extra)
+    assert result.returncode == 0, result.stderr
+    config = (out / "config.toml").read_text()
+    assert 'task = "whole"' in config and 'reward = "operator"' in config
+    with np.load(out / "checkpoints" / "replay_buffer.npz", allow_pickle=False) as saved:
+        assert saved["infos.device_cost"].max() > 0  # relabelling keeps the device cost
+    tiny = list(TINY)
+    tiny[tiny.index("1600")] = "2400"
+    resumed = npprl_cli("train", "--out", str(out), "--resume", *tiny, *extra)
+    assert resumed.returncode == 0, resumed.stderr
+    refused = npprl_cli("train", "--out", str(tmp_path / "x"), *TINY, "--task", "all")
+    assert refused.returncode == 2 and "invalid choice: 'all'" in refused.stderr
 
 
 @pytest.mark.slow

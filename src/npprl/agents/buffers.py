@@ -1,4 +1,5 @@
-"""The paper's hindsight relabelling as an option of SB3's HerReplayBuffer."""
+"""SB3's HerReplayBuffer keeping only what relabelling reads from a transition's info, and
+the paper's hindsight relabelling as an option of it."""
 
 from __future__ import annotations
 
@@ -7,12 +8,45 @@ from typing import Any
 import numpy as np
 from stable_baselines3 import HerReplayBuffer
 
+from npprl.envs.mdp import HEATUP_RATE_LABEL
+
 PAPER_HER_RATIO = 0.05
 PAPER_HER_OFFSET = 3
 PAPER_MIN_EPISODE = 5
 
 
-class PaperHerReplayBuffer(HerReplayBuffer):
+def relabel_info(info: dict[str, Any]) -> dict[str, Any]:
+    """The part of an info dict ``npprl.envs.mdp.compute_reward`` reads: the operator
+    reward's device cost and a heat-up-rate violation."""
+    out: dict[str, Any] = {}
+    if "device_cost" in info:
+        out["device_cost"] = info["device_cost"]
+    if info.get("violation") == HEATUP_RATE_LABEL:
+        out["violation"] = HEATUP_RATE_LABEL
+    return out
+
+
+class NpprlHerReplayBuffer(HerReplayBuffer):
+    """SB3's buffer; with ``copy_info_dict=True`` (the operator reward) it keeps per
+    transition only ``relabel_info`` of the info, so relabelled rewards carry the device cost
+    and sampling deep-copies a few small dicts instead of whole infos."""
+
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        next_obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        pos = self.pos
+        super().add(obs, next_obs, action, reward, done, infos)
+        if self.copy_info_dict:
+            self.infos[pos] = [relabel_info(i) for i in infos]
+
+
+class PaperHerReplayBuffer(NpprlHerReplayBuffer):
     """Relabels 5% of sampled transitions with the goal achieved 3 steps later (or at the
     episode's last step if sooner), and never relabels in episodes of 5 steps or fewer: the
     relabelling the paper describes. (The authors' published code guards it with

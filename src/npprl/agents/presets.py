@@ -10,12 +10,14 @@ import math
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Literal, Self
+from typing import Any, Literal, Self, get_args
 
 from npprl.registration import MAX_EPISODE_STEPS
 
 HerMode = Literal["future", "paper", "off"]
 CriticKind = Literal["mlp", "two-channel"]
+TaskName = Literal["paper", "whole"]
+RewardName = Literal["paper", "operator"]
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,12 @@ class TrainPreset:
     """Transitions between deterministic validation runs."""
     eval_episodes: int
     """Validation episodes per validation run."""
+    reward: RewardName = "paper"
+    """'paper' (Eq. 10) or 'operator' (Eq. 10 minus a cost on device travel and reversals,
+    npprl.envs.mdp.device_cost); validation and test count success either way."""
+    task: TaskName = "paper"
+    """Episodes to train, validate and test on: 'paper' (its snapshots and target ranges) or
+    'whole' (the whole reachable task, npprl.envs.tasks)."""
 
     def __post_init__(self) -> None:
         self._check_types()
@@ -91,6 +99,10 @@ class TrainPreset:
             raise ValueError(f"preset {self.name}: gamma in (0, 1) and tau in (0, 1] needed")
         if self.her not in ("future", "paper", "off"):
             raise ValueError(f"preset {self.name}: her = {self.her!r}: use future, paper, off")
+        if self.reward not in get_args(RewardName):
+            raise ValueError(f"preset {self.name}: reward = {self.reward!r}: paper or operator")
+        if self.task not in get_args(TaskName):
+            raise ValueError(f"preset {self.name}: task = {self.task!r}: use paper or whole")
         if self.critic not in ("mlp", "two-channel"):
             raise ValueError(f"preset {self.name}: critic = {self.critic!r}: mlp or two-channel")
         if self.her != "off" and self.learning_starts <= self.n_envs * MAX_EPISODE_STEPS:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import stable_baselines3
 import torch as th
-from stable_baselines3 import SAC, HerReplayBuffer
+from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
@@ -30,7 +30,7 @@ from tqdm import tqdm
 import npprl
 from npprl.agents import checkpoints
 from npprl.agents.actor import ActorPolicy
-from npprl.agents.buffers import PaperHerReplayBuffer
+from npprl.agents.buffers import NpprlHerReplayBuffer, PaperHerReplayBuffer
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
 from npprl.agents.vec_env import SB3HeatupVecEnv
@@ -109,10 +109,12 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
     buffer_kwargs: dict[str, Any] = {}
     buffer_class: Any = None
     if preset.her != "off":
-        buffer_class = PaperHerReplayBuffer if preset.her == "paper" else HerReplayBuffer
+        buffer_class = PaperHerReplayBuffer if preset.her == "paper" else NpprlHerReplayBuffer
         buffer_kwargs = {
             "n_sampled_goal": preset.her_n_sampled_goal,
             "goal_selection_strategy": "future",
+            # relabelled rewards need the device cost the operator reward charged
+            "copy_info_dict": preset.reward == "operator",
         }
     return SAC(
         policy,
@@ -145,14 +147,17 @@ def validation_episodes(n: int) -> list[int]:
     return [VALIDATION_SEED + k for k in range(n)]
 
 
-def evaluate_model(model: SAC, seeds: list[int], observe_devices: bool) -> dict[str, float]:
-    """Deterministic episodes of the paper-heatup distribution at the given seeds."""
+def evaluate_model(
+    model: SAC, seeds: list[int], observe_devices: bool, task: str = "paper"
+) -> dict[str, float]:
+    """Deterministic episodes of the run's task (paper-heatup's distribution for 'paper')
+    at the given seeds."""
 
     def controller(obs: dict[str, np.ndarray]) -> np.ndarray:
         action, _ = model.predict(obs, deterministic=True)
         return action
 
-    return summarize(run_episodes(controller, seeds, observe_devices=observe_devices))
+    return summarize(run_episodes(controller, seeds, observe_devices=observe_devices, task=task))
 
 
 @dataclass(frozen=True)
@@ -371,7 +376,10 @@ class Validation(BaseCallback):
         ctx, preset = self.ctx, self.ctx.preset
         wall = ctx.elapsed()
         result = evaluate_model(
-            self.model, validation_episodes(preset.eval_episodes), preset.observe_devices
+            self.model,
+            validation_episodes(preset.eval_episodes),
+            preset.observe_devices,
+            preset.task,
         )
         new = not ctx.run.validation.exists()
         with ctx.run.validation.open("a", newline="") as fh:
@@ -434,7 +442,12 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         if not run.last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {run.last}")
     run.checkpoints.mkdir(parents=True, exist_ok=True)
-    env = SB3HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
+    env = SB3HeatupVecEnv(
+        num_envs=preset.n_envs,
+        observe_devices=preset.observe_devices,
+        task=preset.task,
+        reward=preset.reward,
+    )
     env.seed(seed)
     state = RunState()
     if resume:
@@ -517,7 +530,12 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
     actor.save(run.root / "actor")
     seeds = [TEST_SEED + k for k in range(test_episodes)]
     test = summarize(
-        run_episodes(lambda o: actor.predict(o)[0], seeds, observe_devices=preset.observe_devices)
+        run_episodes(
+            lambda o: actor.predict(o)[0],
+            seeds,
+            observe_devices=preset.observe_devices,
+            task=preset.task,
+        )
     )
     result: dict[str, Any] = {
         "interrupted": False,

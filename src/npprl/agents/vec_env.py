@@ -40,6 +40,8 @@ class SB3HeatupVecEnv(VecEnv):
         target_ranges: dict[str, tuple[float, float]] | None = None,
         plant_params: PlantParams | dict[str, Any] | None = None,
         heatup_rate_limit_c_per_h: float | None = None,
+        task: str = "paper",
+        reward: str = "paper",
     ) -> None:
         self._batch = HeatupBatch(
             num_envs,
@@ -48,6 +50,8 @@ class SB3HeatupVecEnv(VecEnv):
             target_ranges,
             plant_params,
             heatup_rate_limit_c_per_h,
+            task,
+            reward,
         )
         self.render_mode = None
         self._actions: NDArray[np.float64] | None = None

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from npprl.envs import mdp
+from npprl.envs import mdp, tasks
 from npprl.plant import DEFAULT_DEVICES, DEVICES, SNAPSHOTS, Plant, PlantParams, Violation
 from npprl.plant.plant import PAPER_PRESSURE_RANGE_KGCM2, PAPER_TEMPERATURE_C
 from npprl.protocol import DECISION_S
@@ -37,6 +37,10 @@ TRACE_COLUMNS = (
 )
 
 
+class InfeasibleStartError(ValueError):
+    """A steady initial condition the plant cannot hold with its devices inside [0, 1]."""
+
+
 @dataclass(frozen=True)
 class HeatupConfig:
     """Construction arguments of the environment (all optional)."""
@@ -54,7 +58,18 @@ class HeatupConfig:
     """A heat-up-rate limit [°C/h]: the episode ends in the violation ``heatup_rate`` when the
     RCS temperature rises more than this in the last hour. None (the paper's setting): off."""
 
+    reward: str = "paper"
+    """'paper' (Eq. 10 exactly) or 'operator': Eq. 10 minus a cost on moving the devices
+    (``mdp.device_cost``: per stroke of setpoint change, and per reversal of a device's
+    direction), so that a quiet way to the targets pays more than a loud one."""
+    task: str = "paper"
+    """What an episode reset without options draws (``npprl.envs.tasks``): 'paper' (the
+    paper's snapshots and target ranges) or 'whole' (the whole reachable task)."""
+
     def __post_init__(self) -> None:
+        tasks.check(self.task)
+        if self.reward not in mdp.REWARDS:
+            raise ValueError(f"reward = {self.reward!r}: use one of {list(mdp.REWARDS)}")
         limit = self.heatup_rate_limit_c_per_h
         if limit is not None:
             _number("heatup_rate_limit_c_per_h", limit, 1.0, 200.0)
@@ -102,6 +117,10 @@ class HeatupCore:
         self.previous = np.zeros((self.n, 3))
         self.schedules: list[list[tuple[float, dict[str, float]]]] = [[] for _ in range(self.n)]
         self.action_clip_count = np.zeros(self.n, dtype=np.int64)
+        self.last_move = np.zeros((self.n, len(DEVICES)))
+        """Each device's last nonzero setpoint change (the operator reward's reversals)."""
+        self.device_cost = np.zeros(self.n)
+        """The operator reward's device cost of the last step (0 with the paper's)."""
         self.trace: list[list[NDArray[np.float64]]] | None = None
         """Per-env per-second rows (TRACE_COLUMNS) of the last step, when enabled."""
         self._now: _Now | None = None
@@ -111,6 +130,19 @@ class HeatupCore:
         self, i: int, rng: np.random.Generator, options: Mapping[str, Any] | None
     ) -> None:
         """Start a new episode in sub-environment i, drawing from ``rng`` (kept for it)."""
+        if not options and self.config.task == "whole":
+            for _ in range(100):  # a steady start the plant cannot settle into: draw again
+                try:
+                    self._reset_one(i, rng, tasks.whole(rng, self.config.plant_params))
+                    return
+                except InfeasibleStartError:
+                    continue
+            raise RuntimeError("task 'whole': no steady start found in 100 draws")
+        self._reset_one(i, rng, options)
+
+    def _reset_one(
+        self, i: int, rng: np.random.Generator, options: Mapping[str, Any] | None
+    ) -> None:
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
@@ -136,6 +168,8 @@ class HeatupCore:
         self._now = None
         self.previous[i] = self.values()[i]
         self.action_clip_count[i] = 0
+        self.last_move[i] = 0.0
+        self.device_cost[i] = 0.0
 
     def _initial_condition(self, i: int, rng: np.random.Generator, ic: Any) -> None:
         if ic is None:
@@ -178,7 +212,7 @@ class HeatupCore:
                 )
             result = self.plant.settle(**state, indices=[i])
             if not result.feasible[0]:
-                raise ValueError(
+                raise InfeasibleStartError(
                     f"initial_condition {state} cannot be held steady: devices "
                     f"would need to leave [0, 1] (clipped: {result.devices[0]})"
                 )
@@ -239,6 +273,10 @@ class HeatupCore:
         outside = (a < -1.0) | (a > 1.0)
         self.action_clip_count += outside.any(axis=1)
         setpoints = mdp.setpoints_from_actions(a)
+        if self.config.reward == "operator":
+            self.device_cost, self.last_move = mdp.device_cost(
+                setpoints - self.plant.setpoints, self.last_move
+            )
         self.previous = self.now().values
         if self.trace is None:
             self.plant.step(setpoints, seconds=AGENT_STEP_S)
@@ -249,6 +287,8 @@ class HeatupCore:
         now = self.now()
         # the same function of the same float32 goals that HER relabelling calls
         reward: NDArray[np.float64] = now.terms.sum(axis=-1)
+        if self.config.reward == "operator":
+            reward = reward - self.device_cost
         terminated = (now.code != _NO_VIOLATION) | ~now.valid
         return reward, terminated
 
@@ -321,7 +361,7 @@ class HeatupCore:
         success = (now.met.all(axis=1) & (now.code == _NO_VIOLATION)).tolist()
         met_list = now.met.tolist()
         labels = [_LABELS[int(c)] for c in now.code]
-        out = []
+        out: list[dict[str, Any]] = []
         for i in range(self.n):
             out.append(
                 {
@@ -339,6 +379,9 @@ class HeatupCore:
                     "plant_valid": valid[i],
                 }
             )
+        if self.config.reward == "operator":
+            for info, cost in zip(out, self.device_cost.tolist(), strict=True):
+                info["device_cost"] = cost
         return out
 
 

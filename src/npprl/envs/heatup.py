@@ -104,7 +104,10 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     One of the paper's snapshots at random (PZR level 90, 50 or 30 %; 80 °C; pressure drawn
     in 24.6–28.1 kg/cm²; charging and letdown valves at random; heater and RHR Hx at 50 %;
     spray closed) and a random target (P 20–35 kg/cm², V 20–60 %, T 110–180 °C, redrawn until
-    it can be held inside the limits with its tolerance bands).
+    it can be held inside the limits with its tolerance bands). With ``task="whole"``, a
+    reset without options draws from the whole reachable task instead (``npprl.envs.tasks``:
+    steady starts over the operating region, targets P 20–45 kg/cm², V 20–60 %,
+    T 100–180 °C, target changes in 30 % of the episodes).
 
     ## Episode End
     Terminated on a violation (level below 17 % or above 99 %, (P, T) outside the PT curve,
@@ -113,11 +116,14 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
 
     ## Arguments
     ``gymnasium.make("npprl/Heatup-v1", observe_devices=False, target_ranges=None,
-    plant_params=None, heatup_rate_limit_c_per_h=None)``; ``target_ranges``:
+    plant_params=None, heatup_rate_limit_c_per_h=None, task="paper")``; ``target_ranges``:
     {pressure_kgcm2: (lo, hi), level_pct: ..., temperature_c: ...} for the random targets;
     ``plant_params``: a ``PlantParams`` or a mapping of its fields;
     ``heatup_rate_limit_c_per_h``: end the episode in the violation ``heatup_rate`` when the
-    RCS temperature rises more than this in any one hour (default None: off, as in the paper).
+    RCS temperature rises more than this in any one hour (default None: off, as in the paper);
+    ``task``: "paper" or "whole", what a reset without options draws (``target_ranges`` are
+    the paper task's); ``reward``: "paper" (Eq. 10) or "operator" (Eq. 10 minus
+    ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device reversing).
     The environment does not render (``metadata["render_modes"]`` is empty, see the operator
     console): ``render_mode`` may only be None, another mode raises a TypeError.
 
@@ -143,6 +149,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         plant_params: PlantParams | dict[str, Any] | None = None,
         render_mode: None = None,
         heatup_rate_limit_c_per_h: float | None = None,
+        task: str = "paper",
+        reward: str = "paper",
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -151,6 +159,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
             target_ranges,
             plant_params,
             heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
+            task=task,
+            reward=reward,
         )
         self.core = HeatupCore(1, self.config)
         self.observation_space = observation_space(self.config)  # type: ignore[assignment]
@@ -202,6 +212,8 @@ def make_config(
     plant_params: PlantParams | dict[str, Any] | None = None,
     substeps: int = 1,
     heatup_rate_limit_c_per_h: float | None = None,
+    task: str = "paper",
+    reward: str = "paper",
 ) -> HeatupConfig:
     """Validate the environment's arguments into a ``HeatupConfig``."""
     if not isinstance(observe_devices, bool):
@@ -228,4 +240,6 @@ def make_config(
         plant_params=params,
         substeps=substeps,
         heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
+        task=task,
+        reward=reward,
     )

@@ -166,14 +166,49 @@ def compute_reward(
 ) -> NDArray[np.float64]:
     """Eq. 10: 0.1 + 10 per objective within its band − 10 on a violation, the violation
     derived from the achieved (P, V, T). Vectorised. ``info`` (one info dict or an array of
-    them, as HER passes) is read only for the heat-up-rate violation, which depends on the
-    last hour rather than on the state or the goal: a transition whose info says
-    ``violation == "heatup_rate"`` keeps its −10 under any relabelled goal."""
+    them, as HER passes) is read for what depends on the transition rather than on the goal:
+    the heat-up-rate violation (a transition whose info says ``violation == "heatup_rate"``
+    keeps its −10 under any relabelled goal) and, under the operator reward, the
+    ``device_cost`` it paid."""
     met, code = assess(achieved_goal, desired_goal)
     if info is not None:
         code = np.where(code == Violation.NONE, heatup_codes(info, code.shape), code)
     total: NDArray[np.float64] = terms_of(met, code).sum(axis=-1)
+    if info is not None:
+        total = total - info_costs(info, total.shape)
     return total
+
+
+REWARDS = ("paper", "operator")
+TRAVEL_COST = 2.0
+"""Operator reward: cost per stroke of setpoint change, summed over the five devices (a
+full stroke of one valve costs 2, a fifth of a step's best reward of 30.1)."""
+REVERSAL_COST = 0.5
+"""Operator reward: cost per device whose setpoint turns back (opened, then closed)."""
+MOVE_DEADBAND = 1e-3
+"""Setpoint changes smaller than this [stroke] count as no move for the reversals."""
+
+
+def device_cost(
+    move: NDArray[np.float64], last_move: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(cost per env, each device's last nonzero move after this one) for setpoint changes
+    ``move`` (n, 5): TRAVEL_COST per stroke and REVERSAL_COST per device that reverses."""
+    moving = np.abs(move) > MOVE_DEADBAND
+    reversed_ = moving & (move * last_move < 0.0)
+    cost = TRAVEL_COST * np.abs(move).sum(axis=1) + REVERSAL_COST * reversed_.sum(axis=1)
+    return cost, np.where(moving, move, last_move)
+
+
+def info_costs(info: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    """The ``device_cost`` each info dict records (0 where none), in ``shape``."""
+    infos = np.asarray(info, dtype=object).reshape(-1)
+    costs = np.array(
+        [float(i.get("device_cost", 0.0)) if isinstance(i, dict) else 0.0 for i in infos]
+    )
+    if costs.size not in (1, int(np.prod(shape))):
+        raise ValueError(f"{costs.size} info dicts for {int(np.prod(shape))} transitions")
+    return np.full(shape, costs[0]) if costs.size == 1 else costs.reshape(shape)
 
 
 HEATUP_RATE_LABEL = Violation.HEATUP_RATE.label

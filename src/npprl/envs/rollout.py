@@ -88,12 +88,14 @@ def run_episodes(
     record: bool = False,
     heatup_rate_limit_c_per_h: float | None = None,
     action_filter: ActionFilter | None = None,
+    task: str = "paper",
 ) -> list[Episode]:
     """One episode per seed (with its reset options), stepped together until each ends by
     a violation or at ``max_steps``. ``controller`` maps a batched observation to actions;
     ``action_filter``, if given, changes them before they act (episodes that have ended are
     marked inactive for it); a ``PlantBound`` controller (or one wrapped, see
-    ``plant_bound``) is bound to the batch (``env.core``) before each decision."""
+    ``plant_bound``) is bound to the batch (``env.core``) before each decision. ``task``:
+    what an episode without options draws (``npprl.envs.tasks``)."""
     n = len(seeds)
     options = list(options) if options is not None else [None] * n
     if len(options) != n:
@@ -104,6 +106,7 @@ def run_episodes(
         observe_devices=observe_devices,
         plant_params=plant_params,
         heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
+        task=task,
     )
     batch = env.batch
     for i, (seed, opt) in enumerate(zip(seeds, options, strict=True)):

@@ -66,6 +66,8 @@ class HeatupBatch:
         target_ranges: dict[str, tuple[float, float]] | None,
         plant_params: PlantParams | dict[str, Any] | None,
         heatup_rate_limit_c_per_h: float | None = None,
+        task: str = "paper",
+        reward: str = "paper",
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
@@ -78,6 +80,8 @@ class HeatupBatch:
             target_ranges,
             plant_params,
             heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
+            task=task,
+            reward=reward,
         )
         self.core = HeatupCore(num_envs, self.config)
         self.elapsed = np.zeros(num_envs, dtype=np.int64)
@@ -120,6 +124,8 @@ class HeatupVectorEnv(
         plant_params: PlantParams | dict[str, Any] | None = None,
         render_mode: None = None,
         heatup_rate_limit_c_per_h: float | None = None,
+        task: str = "paper",
+        reward: str = "paper",
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -130,6 +136,8 @@ class HeatupVectorEnv(
             target_ranges,
             plant_params,
             heatup_rate_limit_c_per_h,
+            task,
+            reward,
         )
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._batch.config)

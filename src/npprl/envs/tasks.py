@@ -1,0 +1,64 @@
+"""Task distributions: what an episode reset without options starts from and aims at.
+
+* ``paper`` (the default): one of the paper's three snapshots (bubble just created, level
+  30/50/90%, 90 °C), a target drawn from the paper's ranges (P 20–35 kg/cm², V 20–60%,
+  T 110–180 °C). Exactly the paper's training distribution.
+* ``whole``: the whole reachable task, for an operator that must do everything the suites and
+  the console ask. Half the episodes start at a paper snapshot, half at a steady state drawn
+  over the plant's operating region (P 20–40 kg/cm², V 25–80%, T 100–175 °C: mid-heat-up
+  states, the cooldown's start); targets over the reachable space (P 20–45 kg/cm², V 20–60%,
+  T 100–180 °C, Table 1's final conditions included), every draw refused and redrawn where the
+  plant could not hold it (``npprl.envs.mdp.target_problem``); and in 30% of the episodes the
+  target changes once or twice, at random times between 30 min and 4.5 h.
+
+A draw uses the episode's own generator, so a seed gives the same episode, bit for bit.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from npprl.envs.mdp import TARGET_KEYS, TargetSampler, target_problem
+from npprl.plant import PlantParams
+
+TASKS = ("paper", "whole")
+WHOLE_TARGETS = TargetSampler(
+    pressure_kgcm2=(20.0, 45.0), level_pct=(20.0, 60.0), temperature_c=(100.0, 180.0)
+)
+WHOLE_STARTS = {
+    "pressure_kgcm2": (20.0, 40.0),
+    "level_pct": (25.0, 80.0),
+    "temperature_c": (100.0, 175.0),
+}
+STEADY_SHARE = 0.5
+SCHEDULE_SHARE = 0.3
+SCHEDULE_WINDOW_S = (1800.0, 16200.0)
+
+
+def check(task: Any) -> str:
+    if task not in TASKS:
+        raise ValueError(f"task = {task!r}: use one of {list(TASKS)}")
+    return str(task)
+
+
+def steady_start(rng: np.random.Generator, params: PlantParams) -> dict[str, Any]:
+    """A steady state over the operating region that the plant can hold (drawn again until
+    ``target_problem`` has nothing against it)."""
+    while True:
+        p, v, t = (float(rng.uniform(*WHOLE_STARTS[k])) for k in TARGET_KEYS)
+        if target_problem(p, v, t, params) is None:
+            return dict(zip(TARGET_KEYS, (p, v, t), strict=True)) | {"steady": True}
+
+
+def whole(rng: np.random.Generator, params: PlantParams) -> dict[str, Any]:
+    """Reset options of one ``whole`` episode (``initial_condition`` None: a paper
+    snapshot, drawn by the environment as for ``paper``)."""
+    options: dict[str, Any] = {"target": WHOLE_TARGETS.sample(rng, params)}
+    if rng.random() < STEADY_SHARE:
+        options["initial_condition"] = steady_start(rng, params)
+    if rng.random() < SCHEDULE_SHARE:
+        times = np.sort(rng.uniform(*SCHEDULE_WINDOW_S, size=int(rng.integers(1, 3))))
+        options["target_schedule"] = [(float(t), WHOLE_TARGETS.sample(rng, params)) for t in times]
+    return options

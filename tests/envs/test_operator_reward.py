@@ -1,0 +1,74 @@
+"""The operator reward: Eq. 10 minus a cost on moving the devices, HER-consistent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from npprl.envs import mdp
+from npprl.envs.core import HeatupConfig, HeatupCore
+from tests.envs.helpers import make
+
+HOLD_TARGET = {"pressure_kgcm2": 27.0, "level_pct": 50.0, "temperature_c": 120.0}
+
+
+def _core(reward: str) -> HeatupCore:
+    core = HeatupCore(1, HeatupConfig(reward=reward))
+    core.reset_one(0, np.random.default_rng(0), {"initial_condition": "paper-50"})
+    return core
+
+
+def test_paper_reward_is_untouched() -> None:
+    paper, operator = _core("paper"), _core("operator")
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        a = rng.uniform(-1, 1, (1, 5))
+        r_paper, _ = paper.step(a)
+        r_operator, _ = operator.step(a)
+        assert "device_cost" not in paper.infos()[0]
+        cost = operator.infos()[0]["device_cost"]
+        assert cost > 0 and r_operator[0] == pytest.approx(r_paper[0] - cost)
+
+
+def test_cost_is_travel_and_reversals() -> None:
+    core = _core("operator")
+    start = core.plant.setpoints.copy()
+    hold = mdp.actions_from_setpoints(start)
+    core.step(hold)
+    assert core.device_cost[0] == pytest.approx(0.0, abs=1e-6)  # nothing moved
+    opened = start.copy()
+    opened[0, 3] = min(start[0, 3] + 0.4, 1.0)  # RHR Hx valve opened
+    core.step(mdp.actions_from_setpoints(opened))
+    travel = abs(opened[0, 3] - start[0, 3])
+    assert core.device_cost[0] == pytest.approx(mdp.TRAVEL_COST * travel, rel=1e-5)
+    core.step(mdp.actions_from_setpoints(start))  # and closed again: a reversal
+    expected = mdp.TRAVEL_COST * travel + mdp.REVERSAL_COST
+    assert core.device_cost[0] == pytest.approx(expected, rel=1e-5)
+    core.step(mdp.actions_from_setpoints(start))  # holding after a reversal costs nothing
+    assert core.device_cost[0] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_her_relabelling_gives_the_reward_the_env_gave() -> None:
+    env = make(reward="operator", observe_devices=True)
+    obs, _ = env.reset(seed=5)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 5))
+        relabelled = mdp.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        assert float(relabelled) == pytest.approx(reward, abs=1e-9)
+        other_goal = obs["achieved_goal"]  # HER: the goal it reached; the cost stays
+        assert float(mdp.compute_reward(obs["achieved_goal"], other_goal, info)) == (
+            pytest.approx(30.1 - info["device_cost"], abs=1e-9)
+        )
+        if terminated or truncated:
+            obs, _ = env.reset()
+    batch = np.array([{"device_cost": 1.5}, {}, {"device_cost": 0.25}], dtype=object)
+    goals = np.zeros((3, 3), dtype=np.float32)
+    np.testing.assert_allclose(
+        mdp.compute_reward(goals, goals, batch), 30.1 - np.array([1.5, 0.0, 0.25])
+    )
+
+
+def test_bad_reward_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match=r"reward = 'quiet': use one of \['paper', 'operator'\]"):
+        make(reward="quiet")

@@ -1,0 +1,88 @@
+"""The task distributions behind a reset without options (npprl.envs.tasks)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from npprl import ENV_ID
+from npprl.baselines.pi import PIController
+from npprl.envs import mdp, tasks
+from npprl.envs.core import HeatupConfig, HeatupCore
+from npprl.envs.rollout import run_episodes, summarize
+from npprl.envs.vector import HeatupVectorEnv
+from npprl.plant import PlantParams
+
+
+def _draws(n: int) -> list[dict]:
+    rng = np.random.default_rng(7)
+    return [tasks.whole(rng, PlantParams()) for _ in range(n)]
+
+
+def test_whole_covers_the_reachable_task_and_only_holdable_targets() -> None:
+    draws = _draws(2000)
+    targets = [d["target"] for d in draws] + [
+        t for d in draws for _, t in d.get("target_schedule", [])
+    ]
+    assert all(mdp.target_problem(*t.values()) is None for t in targets)
+    p = np.array([t["pressure_kgcm2"] for t in targets])
+    temps = np.array([t["temperature_c"] for t in targets])
+    assert p.max() > 42 and p.min() < 21 and temps.min() < 103 and temps.max() > 177
+    assert np.mean((p > 35) & (temps > 170)) > 0.02  # Table 1's final conditions are in it
+    steady = [d["initial_condition"] for d in draws if "initial_condition" in d]
+    assert 0.45 < len(steady) / len(draws) < 0.55 and all(s["steady"] for s in steady)
+    assert max(s["level_pct"] for s in steady) > 75  # the cooldown's start (80%) is near
+    scheduled = [d["target_schedule"] for d in draws if "target_schedule" in d]
+    assert 0.25 < len(scheduled) / len(draws) < 0.35
+    times = [t for s in scheduled for t, _ in s]
+    assert min(times) >= 1800 and max(times) <= 16200
+    assert {len(s) for s in scheduled} == {1, 2}
+
+
+def test_same_seed_same_episode_and_paper_is_unchanged() -> None:
+    a, _ = HeatupVectorEnv(num_envs=6, task="whole").reset(seed=3)
+    b, _ = HeatupVectorEnv(num_envs=6, task="whole").reset(seed=3)
+    assert all(a[k].tobytes() == b[k].tobytes() for k in a)
+    paper, _ = HeatupVectorEnv(num_envs=6).reset(seed=3)
+    explicit, _ = HeatupVectorEnv(num_envs=6, task="paper").reset(seed=3)
+    assert all(paper[k].tobytes() == explicit[k].tobytes() for k in paper)
+    assert paper["desired_goal"].tobytes() != a["desired_goal"].tobytes()
+    # options given: the task draws nothing, the episode is the one asked for
+    core = HeatupCore(1, HeatupConfig(task="whole"))
+    target = {"pressure_kgcm2": 30.0, "level_pct": 50.0, "temperature_c": 150.0}
+    core.reset_one(0, np.random.default_rng(0), {"target": target})
+    assert core.targets[0].tolist() == [30.0, 50.0, 150.0] and core.schedules[0] == []
+
+
+def test_a_start_the_plant_cannot_settle_into_is_drawn_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # 60 °C: the RHR cannot remove the RCP heat there (settle says infeasible)
+    impossible = {"pressure_kgcm2": 22.0, "level_pct": 30.0, "temperature_c": 60.0}
+    calls = {"n": 0}
+    real = tasks.whole
+
+    def first_impossible(rng: np.random.Generator, params: PlantParams) -> dict:
+        calls["n"] += 1
+        options = real(rng, params)
+        if calls["n"] == 1:
+            options["initial_condition"] = impossible | {"steady": True}
+        return options
+
+    core = HeatupCore(1, HeatupConfig(task="whole"))
+    monkeypatch.setattr(tasks, "whole", first_impossible)
+    core.reset_one(0, np.random.default_rng(0), None)
+    assert calls["n"] == 2 and core.values()[0, 2] > 90.0
+
+
+def test_bad_task_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match=r"task = 'nope': use one of \['paper', 'whole'\]"):
+        gym.make(ENV_ID, task="nope")
+
+
+def test_the_environment_contract_holds_and_pi_reaches_the_whole_task() -> None:
+    check_env(gym.make(ENV_ID, task="whole").unwrapped, skip_render_check=True)
+    episodes = run_episodes(PIController(), list(range(40_000, 40_024)), task="whole")
+    assert summarize(episodes)["success_rate"] >= 0.95
