@@ -124,6 +124,7 @@ class HeatupCore:
         self.trace: list[list[NDArray[np.float64]]] | None = None
         """Per-env per-second rows (TRACE_COLUMNS) of the last step, when enabled."""
         self._now: _Now | None = None
+        self._now_key: tuple[int, bytes, bytes] | None = None
 
     # ------------------------------------------------------------------------ reset
     def reset_one(
@@ -165,7 +166,6 @@ class HeatupCore:
             ).values()
         )
         self.schedules[i] = self._schedule(options.get("target_schedule"), params)
-        self._now = None
         self.previous[i] = self.values()[i]
         self.action_clip_count[i] = 0
         self.last_move[i] = 0.0
@@ -248,7 +248,6 @@ class HeatupCore:
             )
         merged = dict(zip(mdp.TARGET_KEYS, self.targets[i].tolist(), strict=True)) | target
         self.targets[i] = list(check_target(merged, self.plant.params[i]).values())
-        self._now = None
 
     # ------------------------------------------------------------------------- step
     def step(self, actions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
@@ -277,13 +276,12 @@ class HeatupCore:
             self.device_cost, self.last_move = mdp.device_cost(
                 setpoints - self.plant.setpoints, self.last_move
             )
-        self.previous = self.now().values
+        self.previous = self.now().values.copy()
         if self.trace is None:
             self.plant.step(setpoints, seconds=AGENT_STEP_S)
         else:
             self._step_traced(setpoints)
         self._apply_schedules()
-        self._now = None
         now = self.now()
         # the same function of the same float32 goals that HER relabelling calls
         reward: NDArray[np.float64] = now.terms.sum(axis=-1)
@@ -297,18 +295,15 @@ class HeatupCore:
         step (the operator console runs second by second); target schedules apply."""
         self.plant.step(setpoints, seconds=seconds)
         self._apply_schedules()
-        self._now = None
 
     def mark_decision(self) -> None:
         """The current values become the reference of the 60-s change features."""
         self.previous = self.values()
-        self._now = None
 
     def _step_traced(self, setpoints: NDArray[np.float64]) -> None:
         rows: list[list[NDArray[np.float64]]] = [[] for _ in range(self.n)]
         for _ in range(AGENT_STEP_S):
             self.plant.step(setpoints, seconds=1)
-            self._now = None
             block = self.trace_rows()
             for i in range(self.n):
                 rows[i].append(block[i])
@@ -323,9 +318,13 @@ class HeatupCore:
 
     # ---------------------------------------------------------------------- reading
     def now(self) -> _Now:
-        """Everything read from the plants at the current time, computed once per change."""
-        if self._now is None:
+        """Everything read from the plants at the current time: computed once per change of
+        what it depends on (the plants, the targets, the reference of the change features),
+        which the key below tells without anyone having to say so."""
+        key = (self.plant.version, self.targets.tobytes(), self.previous.tobytes())
+        if self._now is None or key != self._now_key:
             self._now = _Now.read(self)
+            self._now_key = key
         return self._now
 
     def trace_rows(self) -> NDArray[np.float64]:

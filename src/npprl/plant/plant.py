@@ -94,6 +94,9 @@ class Plant:
         if not isinstance(substeps, int | np.integer) or not 1 <= substeps <= 1000:
             raise ValueError(f"substeps = {substeps!r}: must be an integer in [1, 1000]")
         self.n = int(n_plants)
+        self.version = 0
+        """Counts the calls that changed any plant's state or parameters (readers that cache
+        what they computed from the plants compare it)."""
         self.substeps = int(substeps)
         self.rng = np.random.default_rng(seed)
         self._tables = water.tables()
@@ -111,6 +114,7 @@ class Plant:
         self, params: PlantParams | Sequence[PlantParams], indices: ArrayLike | None = None
     ) -> None:
         """Give plants new parameters (all plants, or those at ``indices``)."""
+        self.version += 1
         idx = self._indices(indices)
         plist = [params] * idx.size if isinstance(params, PlantParams) else list(params)
         if len(plist) != idx.size or not all(isinstance(p, PlantParams) for p in plist):
@@ -153,6 +157,7 @@ class Plant:
         The PZR liquid is saturated at the pressure and the surge region empty, so the state
         reproduces the requested pressure and level exactly. Scalars broadcast; ``devices`` is
         (n, 5) or (5,) positions in [0, 1] (default ``DEFAULT_DEVICES``)."""
+        self.version += 1
         idx = self._indices(indices)
         m = idx.size
         level = _column("level_pct", level_pct, m, *LEVEL_RANGE_PCT)
@@ -190,6 +195,7 @@ class Plant:
         """Reset to the paper's snapshots ('paper-90', 'paper-50', 'paper-30'): T = 80 °C,
         pressure drawn in 24.6–28.1 kg/cm², charging and letdown valves at random, heater
         and RHR Hx at 50%, spray closed. Draws from this plant's seeded generator."""
+        self.version += 1
         idx = self._indices(indices)
         names = [snapshot] * idx.size if isinstance(snapshot, str) else list(snapshot)
         unknown = [s for s in names if s not in SNAPSHOTS]
@@ -223,6 +229,7 @@ class Plant:
         rate zero (letdown matches charging; spray removes the heater's net power; the RHR Hx
         removes what the RCS gains). Where a device would leave [0, 1] it is clipped, the
         heater is re-solved once, and ``feasible`` is False."""
+        self.version += 1
         idx = self._indices(indices)
         m = idx.size
         self.reset(
@@ -292,6 +299,7 @@ class Plant:
         Non-finite setpoints raise ValueError; values outside [0, 1] are clipped and counted
         in ``clip_count``. A plant that leaves the model's validity is flagged in ``valid``
         and frozen at its last valid state."""
+        self.version += 1
         if isinstance(seconds, bool) or not isinstance(seconds, int | np.integer) or seconds < 1:
             raise ValueError(f"seconds = {seconds!r}: must be an integer >= 1")
         sp = np.asarray(setpoints, dtype=np.float64)
@@ -440,6 +448,7 @@ class Plant:
         )
 
     def set_state(self, state: PlantState) -> None:
+        self.version += 1
         if state.rows.shape != self._rows.shape:
             raise ValueError(f"state for {state.rows.shape[0]} plants, this batch has {self.n}")
         self._rows[:] = state.rows
