@@ -11,6 +11,7 @@ import pytest
 
 from npprl.control.mpc import MPCController, MPCSettings, from_setpoints, to_setpoints
 from npprl.envs import mdp
+from npprl.envs.core import TRACE_COLUMNS
 from npprl.envs.rollout import PlantBound, run_episodes
 from npprl.envs.vector import HeatupVectorEnv
 from npprl.evaluation import controllers
@@ -170,3 +171,21 @@ def test_pressure_estimate_follows_a_weaker_spray() -> None:
     assert episode.violation is None
     assert mpc.pzr_heat_w[0] > 0  # less spray than the model believes: as if more PZR heat
     assert abs(episode.final_info["pressure_kgcm2"] - lower["pressure_kgcm2"]) < 1.0
+
+
+@pytest.mark.slow
+def test_it_does_not_put_the_cooling_off_until_too_late() -> None:
+    """target-steps episode 38 (seed 20,000,038): heating at ~40 °C/h onto a 174.4 °C target,
+    plans that kept the RHR Hx closed in their short first blocks and open in their last
+    ones overshot to 180 °C and ended 4.8 °C off. With the plan's end held from now among
+    the candidates it ends inside the band (docs/control.md, third evaluation)."""
+    from npprl.evaluation.suites import episodes
+
+    plan = episodes("target-steps", 39, 20_000_000)
+    (episode,) = run_episodes(MPCController(), [plan.seeds[38]], [plan.options[38]], record=True)
+    assert episode.success, episode.final_info
+    assert episode.record is not None
+    late = episode.record[episode.record[:, 0] >= 4 * 3600 + 1800]  # after the last target
+    target = late[:, TRACE_COLUMNS.index("target_temperature_c")]
+    overshoot = late[:, TRACE_COLUMNS.index("temperature_c")] - target
+    assert overshoot.max() < mdp.TOLERANCE[2] + 1.0

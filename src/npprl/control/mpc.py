@@ -52,7 +52,9 @@ _RHO_CP = 4.1e6  # volumetric heat capacity of RCS water, 80–180 °C [J/(m³ K
 _PZR_J_PER_KGCM2 = 5e5 * 300.0
 _STEPS = np.concatenate([np.eye(N_VARS) * 0.3, np.eye(N_VARS) * -0.3, [[0.0, -2.0, 0.0]]])
 """Structured candidates of the first round, added to the warm start in every block: each
-variable 0.3 up and down, and full spray (the way out of a pressure rising too fast)."""
+variable 0.3 up and down, and full spray (the way out of a pressure rising too fast). One
+more follows them: the warm start's last block held from now on, without which plans kept
+putting the cooling off to their long last blocks (docs/control.md, third evaluation)."""
 
 
 _PI = PIGains()
@@ -360,6 +362,8 @@ class MPCController:
                 z[:, 1 : 1 + len(steps)] = np.clip(
                     best[:, None] + steps[None, :, None], _LOW, _HIGH
                 )
+                if k > 1 + len(steps):  # and where it ends, held from now on
+                    z[:, 1 + len(steps)] = best[:, -1:]
             planned = np.zeros((m, k, b, len(DEVICES)))
             planned[..., 0] = z[..., 0]
             planned[..., 2] = z[..., 1]  # carried as heater - spray, decoded by the loops
