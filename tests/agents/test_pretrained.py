@@ -56,3 +56,19 @@ def test_beats_a_random_policy_by_a_wide_margin() -> None:
     assert trained["success_rate"] >= 0.75
     assert trained["success_rate"] - random["success_rate"] >= 0.6
     assert trained["mean_return"] > random["mean_return"] + 4000.0
+
+
+def test_model_card_states_what_the_shipped_card_says() -> None:
+    from pathlib import Path
+
+    text = (Path(__file__).parents[2] / "docs" / "model-card.md").read_text()
+    card = pretrained_card()
+    assert card["command"].split(" --overwrite")[0] in text
+    assert f"{card['test']['success_rate']:.0%} success" in text
+    assert f"{card['test']['violation_rate']:.0%} violations" in text
+    assert f"{card['best_validation_success']:.0%})" in text
+    assert f"{card['preset']['total_timesteps']:,} transitions" in text
+    params = sum(
+        p.numel() for n, p in load_pretrained().actor.named_parameters() if "log_std" not in n
+    )
+    assert f"{params:,} parameters" in text
