@@ -63,7 +63,9 @@ def test_model_card_states_what_the_shipped_card_says() -> None:
 
     text = (Path(__file__).parents[2] / "docs" / "model-card.md").read_text()
     card = pretrained_card()
-    assert card["command"].split(" --overwrite")[0] in text
+    assert f"--preset {card['preset']['name']} --seed {card['seed']}" in text
+    assert f"--task {card['preset']['task']} --reward {card['preset']['reward']}" in text
+    assert f"{card['train_wall_s'] / 60:.1f} min" in text
     assert f"{card['test']['success_rate']:.0%} success" in text
     assert f"{card['test']['violation_rate']:.0%} violations" in text
     assert f"{card['best_validation_success']:.0%})" in text

@@ -222,6 +222,10 @@ FAST = TrainPreset(
     observe_devices=True,
     eval_every_steps=40_000,
     eval_episodes=30,
+    # npprl 0.3: the whole reachable task and a cost on device travel (docs/training.md);
+    # the agent shipped before was trained with task="paper", reward="paper"
+    reward="operator",
+    task="whole",
 )
 
 PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, FAST)}
