@@ -11,7 +11,7 @@ ROOT = Path(npprl.__file__).parent
 LAYERS = (
     ("protocol", "files", "plant"),
     ("registration", "envs"),
-    ("baselines",),
+    ("baselines", "deploy"),
     ("control", "agents"),
     ("evaluation",),
     ("console", "bench", "sweep"),
