@@ -413,17 +413,23 @@ def _export(args: argparse.Namespace) -> int:
             folder = actor_dir(Path(args.source))
         policy = ActorPolicy.load(folder)
         _writable_file(args.onnx, "--onnx")
-        from npprl.agents.onnx_export import export, max_difference
+        from npprl.agents import onnx_export as ox
 
-        path = export(policy, args.onnx)
+        path = ox.export(policy, args.onnx)
+        worst = ox.max_difference(policy, path)  # onnxruntime missing: one line, file kept
     except (CliError, FileNotFoundError, ValueError, ImportError) as exc:
         print(f"npprl export: {exc}", file=sys.stderr)
         return 2
-    worst = max_difference(policy, path)
     print(f"wrote {path} ({path.stat().st_size:,} bytes) from {folder}")
-    print(f"onnxruntime vs torch on 8 episodes x 60 decisions: max |difference| {worst:.1e}")
-    if worst > 1e-5:
-        print("npprl export: the ONNX actor differs from the torch one by > 1e-5", file=sys.stderr)
+    print(
+        f"onnxruntime vs torch on {ox.CHECK_ENVS} episodes x {ox.CHECK_STEPS} decisions: "
+        f"max |difference| {worst:.1e}"
+    )
+    if worst > ox.CHECK_ATOL:
+        print(
+            f"npprl export: the ONNX actor differs from the torch one by > {ox.CHECK_ATOL}",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

@@ -41,7 +41,28 @@ def make_env(card: dict[str, Any], **overrides: Any) -> gym.Env[Any, Any]:
     return gym.make(ENV_ID, **{**env_kwargs(card), **overrides})
 
 
-class OnnxPolicy:
+class CardPolicy:
+    """What every npprl actor (torch or ONNX) knows of itself: its card, and so the
+    environment it needs and the observation size it takes."""
+
+    card: dict[str, Any]
+    observe_devices: bool
+
+    def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
+        """The environment this actor was trained for (``make_env`` of its card)."""
+        return make_env(self.card, **overrides)
+
+    def check_observation(self, size: int, expected: int) -> None:
+        """A ValueError that says how to get the right environment, for the wrong size."""
+        if size != expected:
+            raise ValueError(
+                f"observation of size {size}: this actor was trained on {expected} features; "
+                f"make its environment with make_env() (gymnasium.make({ENV_ID!r}, "
+                f"observe_devices={self.observe_devices}))"
+            )
+
+
+class OnnxPolicy(CardPolicy):
     """``predict(obs, deterministic=True)`` of an exported actor, for a single or a batched
     Dict observation, as ``npprl.agents.ActorPolicy`` gives it (deterministic only: the
     file holds the mean action)."""
@@ -74,10 +95,6 @@ class OnnxPolicy:
         shape = self.session.get_inputs()[0].shape
         self.observation_dim = int(shape[1])
 
-    def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
-        """The environment this actor was trained for (see ``make_env``)."""
-        return make_env(self.card, **overrides)
-
     def predict(
         self,
         observation: dict[str, Any],
@@ -89,14 +106,7 @@ class OnnxPolicy:
             raise ValueError("an exported actor holds the deterministic action only")
         arrays = {k: np.atleast_2d(np.asarray(observation[k], dtype=np.float32)) for k in INPUTS}
         single = np.asarray(observation["observation"]).ndim == 1
-        size = arrays["observation"].shape[-1]
-        if size != self.observation_dim:
-            raise ValueError(
-                f"observation of size {size}: this actor was trained on "
-                f"{self.observation_dim} features; make its environment with "
-                f"make_env() (gymnasium.make({ENV_ID!r}, "
-                f"observe_devices={self.observe_devices}))"
-            )
+        self.check_observation(arrays["observation"].shape[-1], self.observation_dim)
         (action,) = self.session.run(["action"], arrays)
         out = np.asarray(action, dtype=np.float32)
         return (out[0] if single else out), None

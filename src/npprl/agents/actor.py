@@ -14,9 +14,8 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
-from npprl.deploy import make_env
+from npprl.deploy import CardPolicy
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
-from npprl.registration import ENV_ID
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
 DEVIATION_CLIP = 10.0
@@ -58,7 +57,7 @@ class GoalActor(nn.Module):
         return self.mu(latent), th.clamp(self.log_std(latent), LOG_STD_MIN, LOG_STD_MAX)
 
 
-class ActorPolicy:
+class ActorPolicy(CardPolicy):
     """``predict(obs, deterministic=True)`` for a single or a batched Dict observation."""
 
     def __init__(self, actor: GoalActor, card: dict[str, Any]) -> None:
@@ -66,11 +65,6 @@ class ActorPolicy:
         self.card = card
         self.observe_devices = bool(card["observe_devices"])
         self._rng = th.Generator().manual_seed(int(card.get("seed", 0)))
-
-    def make_env(self, **overrides: Any) -> Any:
-        """The environment this actor was trained for: ``gymnasium.make(ENV_ID, ...)`` with
-        its observation layout; ``overrides`` are passed on."""
-        return make_env(self.card, **overrides)
 
     def predict(
         self,
@@ -83,13 +77,7 @@ class ActorPolicy:
         single = obs.ndim == 1
         first = self.actor.latent[0]
         assert isinstance(first, nn.Linear)
-        expected = first.in_features - 9
-        if obs.shape[-1] != expected:
-            raise ValueError(
-                f"observation of size {obs.shape[-1]}: this actor was trained on "
-                f"{expected} features; make its environment with make_env() "
-                f"(gymnasium.make({ENV_ID!r}, observe_devices={self.observe_devices}))"
-            )
+        self.check_observation(obs.shape[-1], first.in_features - EXTRA_FEATURES)
         tensors = [
             th.as_tensor(np.atleast_2d(np.asarray(observation[k], dtype=np.float32)))
             for k in ("observation", "achieved_goal", "desired_goal")

@@ -22,11 +22,13 @@ from typing import Any
 import numpy as np
 from torch import nn
 
-from npprl.agents.actor import DEVIATION_CLIP, ActorPolicy
+from npprl.agents.actor import DEVIATION_CLIP, EXTRA_FEATURES, ActorPolicy
 from npprl.deploy import CARD_KEY, INPUTS
 
 OPSET = 17
 OUTPUT = "action"
+CHECK_ENVS, CHECK_STEPS, CHECK_ATOL = 8, 60, 1e-5
+"""What ``npprl export`` checks: episodes, decisions each, largest allowed difference."""
 
 
 def _onnx() -> Any:
@@ -45,7 +47,7 @@ def to_onnx(policy: ActorPolicy) -> Any:
 
     actor = policy.actor
     linears = [m for m in actor.latent if isinstance(m, nn.Linear)] + [actor.mu]
-    obs_dim = linears[0].in_features - 9
+    obs_dim = linears[0].in_features - EXTRA_FEATURES
     f32 = np.float32
     inits = [
         numpy_helper.from_array(actor.scale.detach().numpy().astype(f32), "goal_scale"),
@@ -94,7 +96,7 @@ def to_onnx(policy: ActorPolicy) -> Any:
 
 
 def export(policy: ActorPolicy, path: str | Path) -> Path:
-    """Write the actor's ONNX file to ``path`` (its folder must exist)."""
+    """Write the actor's ONNX file to ``path`` (its folder is created if missing)."""
     path = Path(path)
     model = to_onnx(policy)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -104,7 +106,9 @@ def export(policy: ActorPolicy, path: str | Path) -> Path:
     return path
 
 
-def max_difference(policy: ActorPolicy, path: str | Path, envs: int = 8, steps: int = 60) -> float:
+def max_difference(
+    policy: ActorPolicy, path: str | Path, envs: int = CHECK_ENVS, steps: int = CHECK_STEPS
+) -> float:
     """Largest |onnxruntime action − torch action| over ``envs`` episodes (seeds 0..envs-1)
     of ``steps`` decisions each, driven by the torch actor: what ``npprl export`` checks."""
     from npprl.deploy import OnnxPolicy

@@ -200,15 +200,22 @@ def device_cost(
     return cost, np.where(moving, move, last_move)
 
 
+def _per_info(values: list[Any], shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
+    """``values`` (one per info dict) in ``shape``: one info for all, or one per transition."""
+    out = np.array(values, dtype=dtype)
+    if out.size not in (1, int(np.prod(shape))):
+        raise ValueError(f"{out.size} info dicts for {int(np.prod(shape))} transitions")
+    return np.full(shape, out[0], dtype=dtype) if out.size == 1 else out.reshape(shape)
+
+
+def _infos(info: Any) -> NDArray[Any]:
+    return np.asarray(info, dtype=object).reshape(-1)
+
+
 def info_costs(info: Any, shape: tuple[int, ...]) -> NDArray[np.float64]:
     """The ``device_cost`` each info dict records (0 where none), in ``shape``."""
-    infos = np.asarray(info, dtype=object).reshape(-1)
-    costs = np.array(
-        [float(i.get("device_cost", 0.0)) if isinstance(i, dict) else 0.0 for i in infos]
-    )
-    if costs.size not in (1, int(np.prod(shape))):
-        raise ValueError(f"{costs.size} info dicts for {int(np.prod(shape))} transitions")
-    return np.full(shape, costs[0]) if costs.size == 1 else costs.reshape(shape)
+    costs = [float(i.get("device_cost", 0.0)) if isinstance(i, dict) else 0.0 for i in _infos(info)]
+    return _per_info(costs, shape, np.float64)
 
 
 HEATUP_RATE_LABEL = Violation.HEATUP_RATE.label
@@ -216,17 +223,9 @@ HEATUP_RATE_LABEL = Violation.HEATUP_RATE.label
 
 def heatup_codes(info: Any, shape: tuple[int, ...]) -> NDArray[np.int8]:
     """Violation code HEATUP_RATE where an info dict says so, else NONE, in ``shape``."""
-    infos = np.asarray(info, dtype=object).reshape(-1)
-    flags = np.array(
-        [isinstance(i, dict) and i.get("violation") == HEATUP_RATE_LABEL for i in infos],
-        dtype=bool,
-    )
-    if flags.size not in (1, int(np.prod(shape))):
-        raise ValueError(f"{flags.size} info dicts for {int(np.prod(shape))} transitions")
-    codes = np.where(flags, Violation.HEATUP_RATE, Violation.NONE).astype(np.int8)
-    if codes.size == 1:
-        return np.full(shape, codes[0], dtype=np.int8)
-    return codes.reshape(shape)
+    flags = [isinstance(i, dict) and i.get("violation") == HEATUP_RATE_LABEL for i in _infos(info)]
+    codes = [Violation.HEATUP_RATE if f else Violation.NONE for f in flags]
+    return _per_info(codes, shape, np.int8)
 
 
 # ------------------------------------------------------------------------------- targets

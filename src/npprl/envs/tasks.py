@@ -1,7 +1,7 @@
 """Task distributions: what an episode reset without options starts from and aims at.
 
 * ``paper`` (the default): one of the paper's three snapshots (bubble just created, level
-  30/50/90%, 90 °C), a target drawn from the paper's ranges (P 20–35 kg/cm², V 20–60%,
+  30/50/90%, 80 °C), a target drawn from the paper's ranges (P 20–35 kg/cm², V 20–60%,
   T 110–180 °C). Exactly the paper's training distribution.
 * ``whole``: the whole reachable task, for an operator that must do everything the suites and
   the console ask. Half the episodes start at a paper snapshot, half at a steady state drawn
