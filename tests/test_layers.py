@@ -13,6 +13,7 @@ LAYERS = (
     ("registration", "envs"),
     ("baselines", "deploy"),
     ("control", "agents"),
+    ("explain",),
     ("evaluation",),
     ("console", "bench", "sweep"),
     ("cli", "npprl"),

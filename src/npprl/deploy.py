@@ -29,8 +29,12 @@ PRETRAINED_DIR = Path(__file__).parent / "agents" / "pretrained"
 
 def env_kwargs(card: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments of ``gymnasium.make(ENV_ID, ...)`` an actor with this card
-    needs: its observation layout (whether it sees the device positions)."""
-    return {"observe_devices": bool(card["observe_devices"])}
+    needs: its observation layout (whether it sees the device positions, and the margin to
+    a heat-up-rate limit; cards from before the latter have no key for it: False)."""
+    return {
+        "observe_devices": bool(card["observe_devices"]),
+        "observe_rate_limit": bool(card.get("observe_rate_limit", False)),
+    }
 
 
 def make_env(card: dict[str, Any], **overrides: Any) -> gym.Env[Any, Any]:
@@ -46,7 +50,14 @@ class CardPolicy:
     environment it needs and the observation size it takes."""
 
     card: dict[str, Any]
-    observe_devices: bool
+
+    @property
+    def observe_devices(self) -> bool:
+        return bool(env_kwargs(self.card)["observe_devices"])
+
+    @property
+    def observe_rate_limit(self) -> bool:
+        return bool(env_kwargs(self.card)["observe_rate_limit"])
 
     def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
         """The environment this actor was trained for (``make_env`` of its card)."""
@@ -58,7 +69,8 @@ class CardPolicy:
             raise ValueError(
                 f"observation of size {size}: this actor was trained on {expected} features; "
                 f"make its environment with make_env() (gymnasium.make({ENV_ID!r}, "
-                f"observe_devices={self.observe_devices}))"
+                + ", ".join(f"{k}={v}" for k, v in env_kwargs(self.card).items())
+                + "))"
             )
 
 
@@ -86,7 +98,7 @@ class OnnxPolicy(CardPolicy):
             )
             meta = self.session.get_modelmeta().custom_metadata_map
             self.card: dict[str, Any] = json.loads(meta[CARD_KEY])
-            self.observe_devices = bool(self.card["observe_devices"])
+            env_kwargs(self.card)
         except Exception as exc:  # not ONNX, truncated, or not written by npprl export
             first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
             raise ValueError(

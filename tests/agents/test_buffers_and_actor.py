@@ -78,6 +78,22 @@ def test_actor_refuses_the_wrong_observation() -> None:
         actor.predict(obs)
 
 
+def test_an_actor_that_observes_the_rate_limit_makes_its_environment_and_says_so() -> None:
+    env = SB3HeatupVecEnv(num_envs=2, observe_devices=True, observe_rate_limit=True)
+    model = build_model(FAST.replace(n_envs=2, learning_starts=800, buffer_size=2000), env, 0, None)
+    actor = ActorPolicy.from_sb3(model, {"observe_devices": True, "observe_rate_limit": True})
+    own = actor.make_env(heatup_rate_limit_c_per_h=28.0)
+    obs, _ = own.reset(seed=0)
+    assert obs["observation"].shape == (14,) and obs["observation"][-1] == np.float32(2.8)
+    assert actor.predict(obs)[0].shape == (5,)
+    without = SB3HeatupVecEnv(num_envs=1, observe_devices=True).reset()
+    with pytest.raises(ValueError, match="observe_devices=True, observe_rate_limit=True"):
+        actor.predict(without)
+    older = ActorPolicy.from_sb3(_model(), {"observe_devices": True})  # a 0.3 card: no key
+    assert not older.observe_rate_limit
+    assert older.make_env().reset(seed=0)[0]["observation"].shape == (13,)
+
+
 def test_saved_buffer_keeps_what_relabelling_reads(tmp_path: Path) -> None:
     """The operator reward's device cost (and the heat-up-rate violation) live in the infos
     HER passes to compute_reward: a resumed run must relabel with them too."""

@@ -23,8 +23,8 @@ def test_paper_reward_is_untouched() -> None:
     rng = np.random.default_rng(1)
     for _ in range(5):
         a = rng.uniform(-1, 1, (1, 5))
-        r_paper, _ = paper.step(a)
-        r_operator, _ = operator.step(a)
+        r_paper = paper.step(a).reward
+        r_operator = operator.step(a).reward
         assert "device_cost" not in paper.infos()[0]
         cost = operator.infos()[0]["device_cost"]
         assert cost > 0 and r_operator[0] == pytest.approx(r_paper[0] - cost)

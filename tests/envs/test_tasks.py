@@ -23,6 +23,11 @@ def _draws(n: int) -> list[dict]:
 
 def test_whole_covers_the_reachable_task_and_only_holdable_targets() -> None:
     draws = _draws(2000)
+    limits = np.array([d.get("heatup_rate_limit_c_per_h", np.nan) for d in draws])
+    limited = limits[~np.isnan(limits)]
+    assert abs(len(limited) / len(draws) - tasks.RATE_LIMIT_SHARE) < 0.04
+    assert tasks.RATE_LIMITS_C_PER_H[0] <= limited.min() < 22.0
+    assert 53.0 < limited.max() <= tasks.RATE_LIMITS_C_PER_H[1]
     targets = [d["target"] for d in draws] + [
         t for d in draws for _, t in d.get("target_schedule", [])
     ]
@@ -84,5 +89,13 @@ def test_bad_task_is_refused_by_name() -> None:
 
 def test_the_environment_contract_holds_and_pi_reaches_the_whole_task() -> None:
     check_env(gym.make(ENV_ID, task="whole").unwrapped, skip_render_check=True)
-    episodes = run_episodes(PIController(), list(range(40_000, 40_024)), task="whole")
+    # the PI is told each episode's heat-up-rate limit, as an operator knows the tech spec
+    seeds = list(range(40_000, 40_024))
+    draws = [tasks.whole(np.random.default_rng(s), PlantParams()) for s in seeds]
+    limits = [d.get("heatup_rate_limit_c_per_h") for d in draws]
+    assert any(limits) and not all(limits)
+    episodes = [
+        run_episodes(PIController(None, limit), [s], [d])[0]
+        for s, d, limit in zip(seeds, draws, limits, strict=True)
+    ]
     assert summarize(episodes)["success_rate"] >= 0.95

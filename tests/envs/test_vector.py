@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3 import SAC, HerReplayBuffer
 
 from npprl.agents.vec_env import SB3HeatupVecEnv
+from npprl.envs.core import HeatupConfig, HeatupCore
 from npprl.envs.vector import HeatupVectorEnv
 from tests.envs.helpers import make
 
@@ -138,3 +141,24 @@ def test_bad_batched_actions_are_refused() -> None:
         envs.step(np.zeros((2, 5)))
     with pytest.raises(ValueError, match="num_envs = 0"):
         HeatupVectorEnv(num_envs=0)
+
+
+def test_a_step_returns_one_frozen_result_that_observation_and_infos_come_from() -> None:
+    core = HeatupCore(2, HeatupConfig(observe_devices=True, reward="operator"))
+    for i in range(2):
+        core.reset_one(i, np.random.default_rng(i), None)
+    result = core.step(np.full((2, 5), 0.3))
+    assert result.reading is core.now()  # computed once: reading again reads nothing new
+    assert core.observation()["observation"] is result.reading.features
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        result.reward = np.zeros(2)  # type: ignore[misc]
+    infos = core.infos()
+    assert infos == result.reading.infos()
+    expected = [sum(i["reward_terms"].values()) - i["device_cost"] for i in infos]
+    np.testing.assert_allclose(result.reward, expected, rtol=0, atol=1e-12)
+    kept = {k: getattr(result.reading, k).copy() for k in ("values", "targets", "time_s")}
+    core.set_target(0, level_pct=41.0)
+    core.step(np.zeros((2, 5)))
+    for name, value in kept.items():  # a result does not change when the batch moves on
+        np.testing.assert_array_equal(getattr(result.reading, name), value)
+    assert not result.truncated.any()

@@ -14,7 +14,7 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
-from npprl.deploy import CardPolicy
+from npprl.deploy import CardPolicy, env_kwargs
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
@@ -63,7 +63,6 @@ class ActorPolicy(CardPolicy):
     def __init__(self, actor: GoalActor, card: dict[str, Any]) -> None:
         self.actor = actor.eval()
         self.card = card
-        self.observe_devices = bool(card["observe_devices"])
         self._rng = th.Generator().manual_seed(int(card.get("seed", 0)))
 
     def predict(
@@ -108,7 +107,7 @@ class ActorPolicy(CardPolicy):
             observation_dim, hidden = int(card["observation_dim"]), list(card["hidden"])
             if observation_dim < 1 or not all(isinstance(h, int) and h >= 1 for h in hidden):
                 raise ValueError("observation_dim and hidden sizes must be integers >= 1")
-            bool(card["observe_devices"])
+            env_kwargs(card)
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
                 f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"

@@ -23,7 +23,7 @@ import numpy as np
 from torch import nn
 
 from npprl.agents.actor import DEVIATION_CLIP, EXTRA_FEATURES, ActorPolicy
-from npprl.deploy import CARD_KEY, INPUTS
+from npprl.deploy import CARD_KEY, INPUTS, env_kwargs
 
 OPSET = 17
 OUTPUT = "action"
@@ -115,7 +115,7 @@ def max_difference(
     from npprl.envs.vector import HeatupVectorEnv
 
     runtime = OnnxPolicy(path)
-    env = HeatupVectorEnv(num_envs=envs, observe_devices=policy.observe_devices)
+    env = HeatupVectorEnv(num_envs=envs, **env_kwargs(policy.card))
     obs, _ = env.reset(seed=0)
     worst = 0.0
     for _ in range(steps):

@@ -74,6 +74,9 @@ class TrainPreset:
     task: TaskName = "paper"
     """Episodes to train, validate and test on: 'paper' (its snapshots and target ranges) or
     'whole' (the whole reachable task, npprl.envs.tasks)."""
+    observe_rate_limit: bool = False
+    """Append the margin to the episode's heat-up-rate limit to the observation (the whole
+    task puts a limit on some of its episodes)."""
 
     def __post_init__(self) -> None:
         self._check_types()
@@ -226,6 +229,8 @@ FAST = TrainPreset(
     # the agent shipped before was trained with task="paper", reward="paper"
     reward="operator",
     task="whole",
+    # npprl 0.4: a heat-up-rate limit on some whole-task episodes, and its margin observed
+    observe_rate_limit=True,
 )
 
 PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, FAST)}

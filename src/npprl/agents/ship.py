@@ -39,6 +39,11 @@ def ship(run: Path, name: str = "fast") -> Path:
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
     shutil.copy2(actor / "actor.json", target / "actor.json")
     export(ActorPolicy.load(target), target / "actor.onnx")
+    for file in ("values.json", "values.pt"):  # the value split (npprl fit-values), if fitted
+        if (actor / file).exists():
+            shutil.copy2(actor / file, target / file)
+        else:  # never leave another agent's split beside this one
+            (target / file).unlink(missing_ok=True)
     evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
     with (run / "config.toml").open("rb") as fh:
         config = tomllib.load(fh)

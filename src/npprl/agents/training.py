@@ -147,17 +147,23 @@ def validation_episodes(n: int) -> list[int]:
     return [VALIDATION_SEED + k for k in range(n)]
 
 
-def evaluate_model(
-    model: SAC, seeds: list[int], observe_devices: bool, task: str = "paper"
-) -> dict[str, float]:
-    """Deterministic episodes of the run's task (paper-heatup's distribution for 'paper')
-    at the given seeds."""
+def evaluate_model(model: SAC, seeds: list[int], preset: TrainPreset) -> dict[str, float]:
+    """Deterministic episodes of the preset's task (paper-heatup's distribution for
+    'paper') at the given seeds, observed as the preset's agent observes."""
 
     def controller(obs: dict[str, np.ndarray]) -> np.ndarray:
         action, _ = model.predict(obs, deterministic=True)
         return action
 
-    return summarize(run_episodes(controller, seeds, observe_devices=observe_devices, task=task))
+    return summarize(
+        run_episodes(
+            controller,
+            seeds,
+            observe_devices=preset.observe_devices,
+            observe_rate_limit=preset.observe_rate_limit,
+            task=preset.task,
+        )
+    )
 
 
 @dataclass(frozen=True)
@@ -375,12 +381,7 @@ class Validation(BaseCallback):
     def validate(self) -> None:
         ctx, preset = self.ctx, self.ctx.preset
         wall = ctx.elapsed()
-        result = evaluate_model(
-            self.model,
-            validation_episodes(preset.eval_episodes),
-            preset.observe_devices,
-            preset.task,
-        )
+        result = evaluate_model(self.model, validation_episodes(preset.eval_episodes), preset)
         new = not ctx.run.validation.exists()
         with ctx.run.validation.open("a", newline="") as fh:
             writer = csv.writer(fh)
@@ -445,6 +446,7 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
     env = SB3HeatupVecEnv(
         num_envs=preset.n_envs,
         observe_devices=preset.observe_devices,
+        observe_rate_limit=preset.observe_rate_limit,
         task=preset.task,
         reward=preset.reward,
     )
@@ -523,6 +525,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
         "seed": session.seed,
         "timesteps": state.best_timesteps or model.num_timesteps,
         "observe_devices": preset.observe_devices,
+        "observe_rate_limit": preset.observe_rate_limit,
         "command": " ".join(session.command),
         "train_wall_s": state.wall_s,
     }
@@ -534,6 +537,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
             lambda o: actor.predict(o)[0],
             seeds,
             observe_devices=preset.observe_devices,
+            observe_rate_limit=preset.observe_rate_limit,
             task=preset.task,
         )
     )

@@ -42,6 +42,7 @@ class SB3HeatupVecEnv(VecEnv):
         heatup_rate_limit_c_per_h: float | None = None,
         task: str = "paper",
         reward: str = "paper",
+        observe_rate_limit: bool = False,
     ) -> None:
         self._batch = HeatupBatch(
             num_envs,
@@ -52,6 +53,7 @@ class SB3HeatupVecEnv(VecEnv):
             heatup_rate_limit_c_per_h,
             task,
             reward,
+            observe_rate_limit,
         )
         self.render_mode = None
         self._actions: NDArray[np.float64] | None = None
@@ -76,11 +78,12 @@ class SB3HeatupVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
-        reward, terminated, truncated = self._batch.step(self._actions)
+        result = self._batch.step(self._actions)
         self._actions = None
-        obs = self.core.observation()
-        infos = self.core.infos()
-        done = terminated | truncated
+        reward, truncated = result.reward, result.truncated
+        obs = result.reading.observation()
+        infos = result.reading.infos()
+        done = result.terminated | truncated
         for i in np.flatnonzero(done):
             infos[i]["terminal_observation"] = {k: v[i].copy() for k, v in obs.items()}
             infos[i]["TimeLimit.truncated"] = bool(truncated[i])

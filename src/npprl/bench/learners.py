@@ -129,7 +129,11 @@ def build(learner: str, seed: int = 0) -> Any:
     from npprl.agents.vec_env import SB3HeatupVecEnv
 
     preset = presets.get("fast").replace(buffer_size=BUFFER)
-    env = SB3HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
+    env = SB3HeatupVecEnv(
+        num_envs=preset.n_envs,
+        observe_devices=preset.observe_devices,
+        observe_rate_limit=preset.observe_rate_limit,
+    )
     env.seed(seed)
     if learner == "sb3-sac":
         return build_model(preset, env, seed, None)
@@ -226,7 +230,11 @@ def critic_floor_ms(repeat: int = 300, batch: int = 256) -> float:
 
     preset = presets.get("fast")
     th.set_num_threads(1)
-    space = SB3HeatupVecEnv(num_envs=1, observe_devices=preset.observe_devices).observation_space
+    space = SB3HeatupVecEnv(
+        num_envs=1,
+        observe_devices=preset.observe_devices,
+        observe_rate_limit=preset.observe_rate_limit,
+    ).observation_space
     shape = space["observation"].shape  # type: ignore[index]
     inputs = int(shape[0]) + EXTRA_FEATURES + 5  # the critic's features, and the action
     sizes = [inputs, *preset.critic_net, 1]

@@ -32,7 +32,11 @@ PHASES = {
 
 def measure(name: str, updates: int) -> dict[str, float]:
     preset = presets.get(name)
-    env = SB3HeatupVecEnv(num_envs=preset.n_envs, observe_devices=preset.observe_devices)
+    env = SB3HeatupVecEnv(
+        num_envs=preset.n_envs,
+        observe_devices=preset.observe_devices,
+        observe_rate_limit=preset.observe_rate_limit,
+    )
     env.seed(0)
     model = build_model(
         preset.replace(buffer_size=max(preset.learning_starts * 4, 50_000)), env, 0, None

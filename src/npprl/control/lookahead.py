@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from npprl.envs import mdp
-from npprl.plant import DEVICES, Plant, PlantParams, PlantState, pt_bounds
+from npprl.plant import DEVICES, Plant, PlantParams, pt_bounds
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT
 
 LIMITS: tuple[str, ...] = (
@@ -317,7 +317,7 @@ class Lookahead:
                 )
             which = np.concatenate([which, np.full(recovery_s // sample_s, -1)])
         clone = self._clone_for(plant, idx, k, params)
-        clone.set_state(_tiled_state(plant.get_state(), idx, k))
+        clone.set_state(plant.get_state().tiled(idx, k))
 
         n = m * k
         flat = sp.reshape(n, n_blocks, len(DEVICES))
@@ -400,17 +400,6 @@ class Lookahead:
             c.set_params(plist)
         self._clone, self._clone_params = c, plist
         return c
-
-
-def _tiled_state(state: PlantState, idx: NDArray[np.intp], k: int) -> PlantState:
-    """The state of plants ``idx``, each repeated k times (candidate-major within a plant)."""
-    return PlantState(
-        np.repeat(state.rows[idx], k, axis=0),
-        np.repeat(state.setpoints[idx], k, axis=0),
-        np.repeat(state.history[idx], k, axis=0),
-        np.repeat(state.history_count[idx], k, axis=0),
-        np.repeat(state.clip_count[idx], k, axis=0),
-    )
 
 
 def predict(

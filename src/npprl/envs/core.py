@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,7 +22,13 @@ from npprl.protocol import DECISION_S
 
 AGENT_STEP_S = DECISION_S
 """Plant seconds per agent step (the paper's N = 60 s)."""
-RESET_OPTIONS = ("initial_condition", "target", "plant_params", "target_schedule")
+RESET_OPTIONS = (
+    "initial_condition",
+    "target",
+    "plant_params",
+    "target_schedule",
+    "heatup_rate_limit_c_per_h",
+)
 STATE_KEYS = ("pressure_kgcm2", "level_pct", "temperature_c")
 TRACE_COLUMNS = (
     "time_s",
@@ -47,6 +53,9 @@ class HeatupConfig:
 
     observe_devices: bool = False
     """Append the five actual device positions to ``observation``."""
+    observe_rate_limit: bool = False
+    """Append the margin to the episode's heat-up-rate limit (``mdp.rate_limit_margin``)
+    to ``observation``, after the device positions."""
     target_sampler: mdp.TargetSampler = field(default_factory=mdp.TargetSampler)
     """Where random targets come from (default: the paper's ranges)."""
     plant_params: PlantParams = field(default_factory=PlantParams)
@@ -72,11 +81,23 @@ class HeatupConfig:
             raise ValueError(f"reward = {self.reward!r}: use one of {list(mdp.REWARDS)}")
         limit = self.heatup_rate_limit_c_per_h
         if limit is not None:
-            _number("heatup_rate_limit_c_per_h", limit, 1.0, 200.0)
+            _number("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
 
     @property
     def observation_size(self) -> int:
-        return len(mdp.FEATURES) + (len(DEVICES) if self.observe_devices else 0)
+        return (
+            len(mdp.FEATURES)
+            + (len(DEVICES) if self.observe_devices else 0)
+            + (1 if self.observe_rate_limit else 0)
+        )
+
+
+RATE_LIMIT_RANGE_C_PER_H = (1.0, 200.0)
+"""Allowed heat-up-rate limits [°C/h]."""
+
+
+def _no_limit(limit: float | None) -> float:
+    return math.nan if limit is None else float(limit)
 
 
 def _number(name: str, value: Any, lo: float, hi: float) -> float:
@@ -114,6 +135,9 @@ class HeatupCore:
         self.plant = Plant(self.n, params=self.config.plant_params, substeps=self.config.substeps)
         self.rngs: list[np.random.Generator] = [np.random.default_rng() for _ in range(self.n)]
         self.targets = np.zeros((self.n, 3))
+        self.rate_limits = np.full(self.n, _no_limit(self.config.heatup_rate_limit_c_per_h))
+        """Each episode's heat-up-rate limit [°C/h] (NaN: none): the configuration's, or
+        the reset option ``heatup_rate_limit_c_per_h``."""
         self.previous = np.zeros((self.n, 3))
         self.schedules: list[list[tuple[float, dict[str, float]]]] = [[] for _ in range(self.n)]
         self.action_clip_count = np.zeros(self.n, dtype=np.int64)
@@ -123,7 +147,7 @@ class HeatupCore:
         """The operator reward's device cost of the last step (0 with the paper's)."""
         self.trace: list[list[NDArray[np.float64]]] | None = None
         """Per-env per-second rows (TRACE_COLUMNS) of the last step, when enabled."""
-        self._now: _Now | None = None
+        self._now: Reading | None = None
         self._now_key: tuple[int, bytes, bytes] | None = None
 
     # ------------------------------------------------------------------------ reset
@@ -166,6 +190,10 @@ class HeatupCore:
             ).values()
         )
         self.schedules[i] = self._schedule(options.get("target_schedule"), params)
+        limit = options.get("heatup_rate_limit_c_per_h", self.config.heatup_rate_limit_c_per_h)
+        if limit is not None:
+            limit = _number("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
+        self.rate_limits[i] = _no_limit(limit)
         self.previous[i] = self.values()[i]
         self.action_clip_count[i] = 0
         self.last_move[i] = 0.0
@@ -249,9 +277,26 @@ class HeatupCore:
         merged = dict(zip(mdp.TARGET_KEYS, self.targets[i].tolist(), strict=True)) | target
         self.targets[i] = list(check_target(merged, self.plant.params[i]).values())
 
+    def branches(self, i: int, k: int) -> HeatupCore:
+        """A new batch of ``k`` copies of sub-environment i as it is now (plant state and
+        parameters, targets and their schedule, the change features' reference, the
+        heat-up-rate limit, the device-cost memory): what-if futures that leave this batch
+        untouched. Their generators are fresh (a step draws nothing)."""
+        if not 0 <= i < self.n or k < 1:
+            raise ValueError(f"branches({i}, {k}): need 0 <= i < {self.n} and k >= 1")
+        out = HeatupCore(k, self.config)
+        out.plant.set_params([self.plant.params[i]] * k)
+        out.plant.set_state(self.plant.get_state().tiled([i], k))
+        for name in ("targets", "previous", "rate_limits", "last_move", "device_cost"):
+            getattr(out, name)[:] = getattr(self, name)[i]
+        out.action_clip_count[:] = self.action_clip_count[i]
+        out.schedules = [list(self.schedules[i]) for _ in range(k)]
+        return out
+
     # ------------------------------------------------------------------------- step
-    def step(self, actions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Apply actions in [−1, 1] for 60 s. Returns (reward, terminated)."""
+    def step(self, actions: NDArray[np.float64]) -> StepResult:
+        """Apply actions in [−1, 1] for 60 s. Returns the step's result, computed once: the
+        reading after it (observation and infos come from it), reward and termination."""
         a = np.asarray(actions)
         if a.shape != (self.n, len(DEVICES)):
             raise ValueError(
@@ -285,10 +330,10 @@ class HeatupCore:
         now = self.now()
         # the same function of the same float32 goals that HER relabelling calls
         reward: NDArray[np.float64] = now.terms.sum(axis=-1)
-        if self.config.reward == "operator":
-            reward = reward - self.device_cost
+        if now.device_cost is not None:
+            reward = reward - now.device_cost
         terminated = (now.code != _NO_VIOLATION) | ~now.valid
-        return reward, terminated
+        return StepResult(now, reward, terminated, np.zeros(self.n, dtype=bool))
 
     def advance_plant(self, setpoints: NDArray[np.float64], seconds: int) -> None:
         """Advance the plants ``seconds`` with setpoints in [0, 1], outside the 60-s agent
@@ -317,13 +362,13 @@ class HeatupCore:
                 self.targets[i] = list(target.values())
 
     # ---------------------------------------------------------------------- reading
-    def now(self) -> _Now:
+    def now(self) -> Reading:
         """Everything read from the plants at the current time: computed once per change of
         what it depends on (the plants, the targets, the reference of the change features),
         which the key below tells without anyone having to say so."""
         key = (self.plant.version, self.targets.tobytes(), self.previous.tobytes())
         if self._now is None or key != self._now_key:
-            self._now = _Now.read(self)
+            self._now = Reading.read(self)
             self._now_key = key
         return self._now
 
@@ -340,28 +385,101 @@ class HeatupCore:
         return np.column_stack([p.pressure_kgcm2, p.level_pct, p.temperature_c])
 
     def observation(self) -> dict[str, NDArray[np.float32]]:
-        now = self.now()
-        return {
-            "observation": now.features,
-            "achieved_goal": now.achieved,
-            "desired_goal": now.desired,
-        }
+        return self.now().observation()
 
     def infos(self) -> list[dict[str, Any]]:
         """The documented info dict of every sub-environment (after a step or a reset)."""
-        now = self.now()
-        terms = now.terms.tolist()
-        values = now.values.tolist()
-        devices = now.devices.tolist()
+        return self.now().infos()
+
+
+_LABELS = {int(v): v.label for v in Violation}
+_NO_VIOLATION = int(Violation.NONE)
+_HEATUP_RATE = int(Violation.HEATUP_RATE)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """Everything the MDP reads from the plants at one time, (n, ...) arrays: observation,
+    infos, reward terms and violations are functions of it alone."""
+
+    values: NDArray[np.float64]
+    devices: NDArray[np.float64]
+    heatup_rate: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+    features: NDArray[np.float32]
+    achieved: NDArray[np.float32]
+    desired: NDArray[np.float32]
+    met: NDArray[np.bool_]
+    code: NDArray[np.int8]
+    terms: NDArray[np.float64]
+    targets: NDArray[np.float64]
+    time_s: NDArray[np.float64]
+    device_cost: NDArray[np.float64] | None
+    """The operator reward's device cost of the step that led here (None: paper reward)."""
+
+    @classmethod
+    def read(cls, core: HeatupCore) -> Reading:
+        values = core.values()
+        devices = core.plant.devices
+        rate = core.plant.heatup_rate_c_per_h
+        feats = mdp.features(values, core.previous, rate)
+        rise = core.plant.temperature_rise_last_hour_c
+        extra = []
+        if core.config.observe_devices:
+            extra.append(devices.astype(np.float32))
+        if core.config.observe_rate_limit:
+            extra.append(mdp.rate_limit_margin(core.rate_limits, rise)[:, None])
+        if extra:
+            feats = np.concatenate([feats, *extra], axis=1)
+        achieved = mdp.normalize_goal(values)
+        desired = mdp.normalize_goal(core.targets)
+        met, code = mdp.assess(achieved, desired)
+        over = rise > core.rate_limits  # False where NaN: no limit
+        if over.any():
+            code = np.where((code == _NO_VIOLATION) & over, _HEATUP_RATE, code).astype(np.int8)
+        return cls(
+            values,
+            devices,
+            rate,
+            core.plant.valid,
+            feats,
+            achieved,
+            desired,
+            met,
+            code,
+            mdp.terms_of(met, code),
+            core.targets.copy(),
+            core.plant.time_s.copy(),
+            core.device_cost.copy() if core.config.reward == "operator" else None,
+        )
+
+    @property
+    def success(self) -> NDArray[np.bool_]:
+        """All three objectives met and no violation, (n,)."""
+        ok: NDArray[np.bool_] = self.met.all(axis=1) & (self.code == _NO_VIOLATION)
+        return ok
+
+    def observation(self) -> dict[str, NDArray[np.float32]]:
+        return {
+            "observation": self.features,
+            "achieved_goal": self.achieved,
+            "desired_goal": self.desired,
+        }
+
+    def infos(self) -> list[dict[str, Any]]:
+        """The documented info dict of every sub-environment."""
+        terms = self.terms.tolist()
+        values = self.values.tolist()
+        devices = self.devices.tolist()
         targets = self.targets.tolist()
-        time_s = self.plant.time_s.tolist()
-        rate = now.heatup_rate.tolist()
-        valid = now.valid.tolist()
-        success = (now.met.all(axis=1) & (now.code == _NO_VIOLATION)).tolist()
-        met_list = now.met.tolist()
-        labels = [_LABELS[int(c)] for c in now.code]
+        time_s = self.time_s.tolist()
+        rate = self.heatup_rate.tolist()
+        valid = self.valid.tolist()
+        success = self.success.tolist()
+        met_list = self.met.tolist()
+        labels = [_LABELS[int(c)] for c in self.code]
         out: list[dict[str, Any]] = []
-        for i in range(self.n):
+        for i in range(len(values)):
             out.append(
                 {
                     "pressure_kgcm2": values[i][0],
@@ -378,54 +496,23 @@ class HeatupCore:
                     "plant_valid": valid[i],
                 }
             )
-        if self.config.reward == "operator":
+        if self.device_cost is not None:
             for info, cost in zip(out, self.device_cost.tolist(), strict=True):
                 info["device_cost"] = cost
         return out
 
 
-_LABELS = {int(v): v.label for v in Violation}
-_NO_VIOLATION = int(Violation.NONE)
-_HEATUP_RATE = int(Violation.HEATUP_RATE)
-
-
 @dataclass(frozen=True)
-class _Now:
-    values: NDArray[np.float64]
-    devices: NDArray[np.float64]
-    heatup_rate: NDArray[np.float64]
-    valid: NDArray[np.bool_]
-    features: NDArray[np.float32]
-    achieved: NDArray[np.float32]
-    desired: NDArray[np.float32]
-    met: NDArray[np.bool_]
-    code: NDArray[np.int8]
-    terms: NDArray[np.float64]
+class StepResult:
+    """One 60-s step of the batch, computed once (``HeatupCore.step``)."""
 
-    @classmethod
-    def read(cls, core: HeatupCore) -> _Now:
-        values = core.values()
-        devices = core.plant.devices
-        rate = core.plant.heatup_rate_c_per_h
-        feats = mdp.features(values, core.previous, rate)
-        if core.config.observe_devices:
-            feats = np.concatenate([feats, devices.astype(np.float32)], axis=1)
-        achieved = mdp.normalize_goal(values)
-        desired = mdp.normalize_goal(core.targets)
-        met, code = mdp.assess(achieved, desired)
-        limit = core.config.heatup_rate_limit_c_per_h
-        if limit is not None:
-            over = core.plant.temperature_rise_last_hour_c > limit
-            code = np.where((code == _NO_VIOLATION) & over, _HEATUP_RATE, code).astype(np.int8)
-        return cls(
-            values,
-            devices,
-            rate,
-            core.plant.valid,
-            feats,
-            achieved,
-            desired,
-            met,
-            code,
-            mdp.terms_of(met, code),
-        )
+    reading: Reading
+    """The plants after the step: ``reading.observation()``, ``reading.infos()``."""
+    reward: NDArray[np.float64]
+    terminated: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+    """Ended by the step limit (the batch's ``max_episode_steps``; never by the core)."""
+
+    def truncated_at(self, limit_reached: NDArray[np.bool_]) -> StepResult:
+        """This result, truncated where the step limit is reached and nothing ended it."""
+        return replace(self, truncated=limit_reached & ~self.terminated)

@@ -33,6 +33,9 @@ def observation_space(config: HeatupConfig) -> spaces.Dict:
     if config.observe_devices:
         low = np.concatenate([low, np.zeros(len(DEVICES))])
         high = np.concatenate([high, np.ones(len(DEVICES))])
+    if config.observe_rate_limit:
+        low = np.append(low, -mdp.RATE_MARGIN_CLIP)
+        high = np.append(high, mdp.RATE_MARGIN_CLIP)
     goal = spaces.Box(
         mdp.GOAL_LOW.astype(np.float32), mdp.GOAL_HIGH.astype(np.float32), dtype=np.float32
     )
@@ -79,7 +82,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     * ``achieved_goal`` (3,): (P, V, T) now, as (x − c) / h with c = (27.5, 40, 145) and
       h = (7.5, 20, 35): the paper's target ranges map onto [−1, 1].
     * ``desired_goal`` (3,): the target, scaled the same way.
-    * ``observation`` (8,) or (13,) with ``observe_devices``:
+    * ``observation`` (8,), (13,) with ``observe_devices``, one more with
+      ``observe_rate_limit``:
 
     | index | feature | scaling |
     |---|---|---|
@@ -90,6 +94,9 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     | 6 | V above 17 % | / 10 % |
     | 7 | V below 99 % | / 10 % |
     | 8–12 | actual device positions (``observe_devices``) | [0, 1] |
+    | last | limit − RCS rise in the last hour (``observe_rate_limit``) | / 10 °C, ±10 |
+
+    Without a heat-up-rate limit the last feature is +10 (100 °C/h of room).
 
     The paper's 12 features are ``npprl.envs.paper_features(obs)``.
 
@@ -116,11 +123,14 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
 
     ## Arguments
     ``gymnasium.make("npprl/Heatup-v1", observe_devices=False, target_ranges=None,
-    plant_params=None, heatup_rate_limit_c_per_h=None, task="paper")``; ``target_ranges``:
+    plant_params=None, heatup_rate_limit_c_per_h=None, task="paper",
+    reward="paper", observe_rate_limit=False)``; ``target_ranges``:
     {pressure_kgcm2: (lo, hi), level_pct: ..., temperature_c: ...} for the random targets;
     ``plant_params``: a ``PlantParams`` or a mapping of its fields;
     ``heatup_rate_limit_c_per_h``: end the episode in the violation ``heatup_rate`` when the
-    RCS temperature rises more than this in any one hour (default None: off, as in the paper);
+    RCS temperature rises more than this in any one hour (default None: off, as in the paper;
+    the reset option of the same name sets it for one episode); ``observe_rate_limit``: show
+    the margin to it in ``observation``;
     ``task``: "paper" or "whole", what a reset without options draws (``target_ranges`` are
     the paper task's); ``reward``: "paper" (Eq. 10) or "operator" (Eq. 10 minus
     ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device reversing).
@@ -130,7 +140,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     ``reset(options=...)``: ``initial_condition`` ("paper-90" | "paper-50" | "paper-30" |
     {pressure_kgcm2, level_pct, temperature_c, devices?, steady?}), ``target``
     {pressure_kgcm2, level_pct, temperature_c}, ``plant_params`` (field overrides for this
-    episode), ``target_schedule`` [(time_s, target), ...].
+    episode), ``target_schedule`` [(time_s, target), ...], ``heatup_rate_limit_c_per_h``
+    (this episode's limit, or None for none).
     ``env.unwrapped.set_target(pressure_kgcm2=..., level_pct=..., temperature_c=...)``
     changes the target mid-episode.
 
@@ -151,6 +162,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         heatup_rate_limit_c_per_h: float | None = None,
         task: str = "paper",
         reward: str = "paper",
+        observe_rate_limit: bool = False,
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -161,6 +173,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
             heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
             task=task,
             reward=reward,
+            observe_rate_limit=observe_rate_limit,
         )
         self.core = HeatupCore(1, self.config)
         self.observation_space = observation_space(self.config)  # type: ignore[assignment]
@@ -183,10 +196,10 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
                 f"action of shape {a.shape}: expected ({len(DEVICES)},), one "
                 f"value in [-1, 1] per device {DEVICES}"
             )
-        reward, terminated = self.core.step(a[None])
-        obs = self._obs()
-        info = self.core.infos()[0]
-        return obs, float(reward[0]), bool(terminated[0]), False, info
+        result = self.core.step(a[None])
+        obs = {k: v[0] for k, v in result.reading.observation().items()}
+        info = result.reading.infos()[0]
+        return obs, float(result.reward[0]), bool(result.terminated[0]), False, info
 
     def _obs(self) -> dict[str, NDArray[np.float32]]:
         return {k: v[0] for k, v in self.core.observation().items()}
@@ -214,10 +227,15 @@ def make_config(
     heatup_rate_limit_c_per_h: float | None = None,
     task: str = "paper",
     reward: str = "paper",
+    observe_rate_limit: bool = False,
 ) -> HeatupConfig:
     """Validate the environment's arguments into a ``HeatupConfig``."""
-    if not isinstance(observe_devices, bool):
-        raise ValueError(f"observe_devices = {observe_devices!r}: must be True or False")
+    for name, flag in (
+        ("observe_devices", observe_devices),
+        ("observe_rate_limit", observe_rate_limit),
+    ):
+        if not isinstance(flag, bool):
+            raise ValueError(f"{name} = {flag!r}: must be True or False")
     if target_ranges is None:
         sampler = mdp.TargetSampler()
     else:
@@ -242,4 +260,5 @@ def make_config(
         heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
         task=task,
         reward=reward,
+        observe_rate_limit=observe_rate_limit,
     )

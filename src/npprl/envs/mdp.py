@@ -95,6 +95,25 @@ FEATURE_HIGH = np.array(
     ]
 )
 
+RATE_MARGIN_SCALE = 10.0
+RATE_MARGIN_CLIP = 10.0
+"""The heat-up-rate-limit margin: (limit − RCS rise in the last hour) / 10 °C, clipped to
+±10; +10 (100 °C/h of room, more than any heat-up can use) when no limit is in force."""
+RATE_MARGIN_FEATURE = "heatup_rate_margin"
+
+
+def rate_limit_margin(
+    limit_c_per_h: NDArray[np.float64], rise_last_hour_c: NDArray[np.float64]
+) -> NDArray[np.float32]:
+    """The observation feature of a heat-up-rate limit (NaN: none), (n,)."""
+    margin = np.where(
+        np.isnan(limit_c_per_h),
+        RATE_MARGIN_CLIP,
+        (limit_c_per_h - rise_last_hour_c) / RATE_MARGIN_SCALE,
+    )
+    return np.clip(margin, -RATE_MARGIN_CLIP, RATE_MARGIN_CLIP).astype(np.float32)
+
+
 SURVIVAL_REWARD = 0.1
 OBJECTIVE_REWARD = 10.0
 VIOLATION_REWARD = -10.0

@@ -89,6 +89,7 @@ def run_episodes(
     heatup_rate_limit_c_per_h: float | None = None,
     action_filter: ActionFilter | None = None,
     task: str = "paper",
+    observe_rate_limit: bool = False,
 ) -> list[Episode]:
     """One episode per seed (with its reset options), stepped together until each ends by
     a violation or at ``max_steps``. ``controller`` maps a batched observation to actions;
@@ -107,6 +108,7 @@ def run_episodes(
         plant_params=plant_params,
         heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
         task=task,
+        observe_rate_limit=observe_rate_limit,
     )
     batch = env.batch
     for i, (seed, opt) in enumerate(zip(seeds, options, strict=True)):
@@ -134,24 +136,24 @@ def run_episodes(
         actions = controller(obs)
         if action_filter is not None:
             actions = action_filter(np.asarray(actions, dtype=np.float32), core, active.copy())
-        reward, terminated, truncated = batch.step(actions)
+        result = batch.step(actions)
         if record and core.trace is not None:
             for i in np.flatnonzero(active).tolist():
                 rows[i].extend(core.trace[i])
-        obs = core.observation()
-        now = core.now()
-        returns[active] += reward[active]
+        now = result.reading
+        obs = now.observation()
+        returns[active] += result.reward[active]
         terms[active] += now.terms[active]
         steps[active] += 1
-        met = np.column_stack([now.met, now.met.all(axis=1) & (now.code == 0)])
+        met = np.column_stack([now.met, now.success])
         t = core.plant.time_s[:, None]
         first_met = np.where(active[:, None] & met & np.isnan(first_met), t, first_met)
         max_rate = np.where(active, np.maximum(max_rate, now.heatup_rate), max_rate)
         travel[active] += np.abs(now.devices - devices)[active]
         devices = now.devices
-        ended = active & (terminated | truncated)
+        ended = active & (result.terminated | result.truncated)
         if ended.any():
-            infos = core.infos()
+            infos = now.infos()
             for j in np.flatnonzero(ended).tolist():
                 finals[j] = infos[j]
             active &= ~ended

@@ -9,7 +9,9 @@
   states, the cooldown's start); targets over the reachable space (P 20–45 kg/cm², V 20–60%,
   T 100–180 °C, Table 1's final conditions included), every draw refused and redrawn where the
   plant could not hold it (``npprl.envs.mdp.target_problem``); and in 30% of the episodes the
-  target changes once or twice, at random times between 30 min and 4.5 h.
+  target changes once or twice, at random times between 30 min and 4.5 h; and in 30% (drawn
+  on their own) a heat-up-rate limit between 20 and 55 °C/h is in force (the tech-spec
+  suite's 28 °C/h among them), which an agent sees with ``observe_rate_limit``.
 
 A draw uses the episode's own generator, so a seed gives the same episode, bit for bit.
 """
@@ -35,6 +37,10 @@ WHOLE_STARTS = {
 STEADY_SHARE = 0.5
 SCHEDULE_SHARE = 0.3
 SCHEDULE_WINDOW_S = (1800.0, 16200.0)
+RATE_LIMIT_SHARE = 0.3
+RATE_LIMITS_C_PER_H = (20.0, 55.0)
+"""Heat-up-rate limits of the whole task: from the authors' 28 °C/h check's neighbourhood
+up to the 55 °C/h (100 °F/h) of a typical PWR technical specification."""
 
 
 def check(task: Any) -> str:
@@ -61,4 +67,6 @@ def whole(rng: np.random.Generator, params: PlantParams) -> dict[str, Any]:
     if rng.random() < SCHEDULE_SHARE:
         times = np.sort(rng.uniform(*SCHEDULE_WINDOW_S, size=int(rng.integers(1, 3))))
         options["target_schedule"] = [(float(t), WHOLE_TARGETS.sample(rng, params)) for t in times]
+    if rng.random() < RATE_LIMIT_SHARE:  # drawn last: the draws above are the npprl 0.3 task's
+        options["heatup_rate_limit_c_per_h"] = float(rng.uniform(*RATE_LIMITS_C_PER_H))
     return options

@@ -22,7 +22,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
 from npprl.envs import mdp
-from npprl.envs.core import HeatupCore
+from npprl.envs.core import HeatupCore, StepResult
 from npprl.envs.heatup import (
     ACTION_SPACE,
     make_config,
@@ -68,6 +68,7 @@ class HeatupBatch:
         heatup_rate_limit_c_per_h: float | None = None,
         task: str = "paper",
         reward: str = "paper",
+        observe_rate_limit: bool = False,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
@@ -82,6 +83,7 @@ class HeatupBatch:
             heatup_rate_limit_c_per_h=heatup_rate_limit_c_per_h,
             task=task,
             reward=reward,
+            observe_rate_limit=observe_rate_limit,
         )
         self.core = HeatupCore(num_envs, self.config)
         self.elapsed = np.zeros(num_envs, dtype=np.int64)
@@ -95,13 +97,10 @@ class HeatupBatch:
         self.core.reset_one(i, rng, options)
         self.elapsed[i] = 0
 
-    def step(
-        self, actions: ArrayLike
-    ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
-        reward, terminated = self.core.step(np.asarray(actions))
+    def step(self, actions: ArrayLike) -> StepResult:
+        result = self.core.step(np.asarray(actions))
         self.elapsed += 1
-        truncated = (self.elapsed >= self.max_episode_steps) & ~terminated
-        return reward, terminated, truncated
+        return result.truncated_at(self.elapsed >= self.max_episode_steps)
 
 
 class HeatupVectorEnv(
@@ -126,6 +125,7 @@ class HeatupVectorEnv(
         heatup_rate_limit_c_per_h: float | None = None,
         task: str = "paper",
         reward: str = "paper",
+        observe_rate_limit: bool = False,
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -138,6 +138,7 @@ class HeatupVectorEnv(
             heatup_rate_limit_c_per_h,
             task,
             reward,
+            observe_rate_limit,
         )
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._batch.config)
@@ -180,7 +181,8 @@ class HeatupVectorEnv(
         NDArray[np.bool_],
         dict[str, Any],
     ]:
-        reward, terminated, truncated = self._batch.step(actions)
+        result = self._batch.step(actions)
+        reward, terminated, truncated = result.reward, result.terminated, result.truncated
         for i in np.flatnonzero(self._autoreset):
             self._batch.reset_env(int(i), None, None)
         reward[self._autoreset] = 0.0

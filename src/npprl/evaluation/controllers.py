@@ -24,11 +24,15 @@ class ControllerSpec:
     name: str
     act: Controller
     observe_devices: bool
+    observe_rate_limit: bool = False
 
 
 def _actor(policy: ActorPolicy, name: str) -> ControllerSpec:
     return ControllerSpec(
-        name, lambda obs: policy.predict(obs, deterministic=True)[0], policy.observe_devices
+        name,
+        lambda obs: policy.predict(obs, deterministic=True)[0],
+        policy.observe_devices,
+        policy.observe_rate_limit,
     )
 
 

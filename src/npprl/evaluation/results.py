@@ -142,7 +142,12 @@ def main(argv: list[str] | None = None) -> None:
     for suite in ("cooldown-a", "cooldown-b", "table1", "target-steps"):
         plan = suites.episodes(suite, 1, SEED)
         (episode,) = run_episodes(
-            agent.act, plan.seeds, plan.options, observe_devices=agent.observe_devices, record=True
+            agent.act,
+            plan.seeds,
+            plan.options,
+            observe_devices=agent.observe_devices,
+            observe_rate_limit=agent.observe_rate_limit,
+            record=True,
         )
         assert episode.record is not None
         plots.operating_record(
@@ -150,7 +155,12 @@ def main(argv: list[str] | None = None) -> None:
         )
     plan = suites.episodes("paper-heatup", 12, SEED)
     eps = run_episodes(
-        agent.act, plan.seeds, plan.options, observe_devices=agent.observe_devices, record=True
+        agent.act,
+        plan.seeds,
+        plan.options,
+        observe_devices=agent.observe_devices,
+        observe_rate_limit=agent.observe_rate_limit,
+        record=True,
     )
     plots.pt_diagram(
         [e.record for e in eps if e.record is not None], figures / "pt-agent-paper-heatup.png"

@@ -56,7 +56,7 @@ def evaluate(
 
 
 def run_suite(
-    controller: str,
+    controller: str | controllers.ControllerSpec,
     plan: suites.SuiteEpisodes,
     seed: int,
     guard: Shield | None = None,
@@ -64,8 +64,12 @@ def run_suite(
 ) -> tuple[list[Episode], controllers.ControllerSpec]:
     """The episodes of ``plan`` run by ``controller`` as ``npprl evaluate`` runs them: the
     suite's sensor noise in front of the controller, its heat-up-rate limit, and ``guard``
-    (a shield) between the controller and the plant."""
-    spec = controllers.make(controller, seed, plan.heatup_rate_limit_c_per_h)
+    (a shield) between the controller and the plant. ``controller``: a name for
+    ``controllers.make``, or a spec built already."""
+    if isinstance(controller, controllers.ControllerSpec):
+        spec = controller
+    else:
+        spec = controllers.make(controller, seed, plan.heatup_rate_limit_c_per_h)
     act = spec.act
     if plan.sensor_sigma is not None:
         act = suites.NoisySensors(act, plan.sensor_sigma, seed)
@@ -74,6 +78,7 @@ def run_suite(
         plan.seeds,
         plan.options,
         observe_devices=spec.observe_devices,
+        observe_rate_limit=spec.observe_rate_limit,
         record=record,
         heatup_rate_limit_c_per_h=plan.heatup_rate_limit_c_per_h,
         action_filter=None if guard is None else _filter(guard),

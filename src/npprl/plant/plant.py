@@ -56,6 +56,18 @@ class PlantState:
     history_count: NDArray[np.int64]
     clip_count: NDArray[np.int64]
 
+    def tiled(self, idx: ArrayLike, k: int) -> PlantState:
+        """The state of plants ``idx``, each repeated k times (copies of one plant next to
+        each other): the start of k clones of each."""
+        i = np.asarray(idx, dtype=np.intp)
+        return PlantState(
+            np.repeat(self.rows[i], k, axis=0),
+            np.repeat(self.setpoints[i], k, axis=0),
+            np.repeat(self.history[i], k, axis=0),
+            np.repeat(self.history_count[i], k, axis=0),
+            np.repeat(self.clip_count[i], k, axis=0),
+        )
+
 
 def _column(name: str, value: ArrayLike, n: int, lo: float, hi: float) -> NDArray[np.float64]:
     a = np.broadcast_to(np.asarray(value, dtype=np.float64), (n,)).copy()
