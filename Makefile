@@ -15,9 +15,9 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet --upgrade pip
 	# The CPU build of torch on this machine's disk, before anything can ask for a CUDA one.
 	$(PY) -m pip install --quiet torch==2.13.0
-	# the sweep extra (Ray, rliable) too: the test suite runs a real Ray cluster; and the
-	# onnx extra: the tests run the exported actor in onnxruntime
-	$(PY) -m pip install --quiet -e '.[dev,sweep,onnx]'
+	# the sweep extra (Ray, rliable) too: the test suite runs a real Ray cluster; the onnx
+	# extra: the tests run the exported actor in onnxruntime; explain: Captum
+	$(PY) -m pip install --quiet -e '.[dev,sweep,onnx,explain]'
 	touch $@
 
 test: venv

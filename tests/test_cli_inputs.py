@@ -76,6 +76,7 @@ def _matrix(tmp: Path) -> list[tuple[list[str], str]]:
             (report_run / "actor" / f).write_bytes((folder / f).read_bytes())
         cases.append((["report", str(report_run)], expect))
         cases.append((["export", str(folder), "--onnx", str(tmp / f"{name}.onnx")], expect))
+        cases.append((["explain", str(folder), "--out", str(tmp / f"{name}.png")], expect))
     cases += [
         (["evaluate", "--controller", "nope"], "controller 'nope'"),
         (["evaluate", "--suite", "nope"], "unknown suite"),
@@ -101,6 +102,15 @@ def _matrix(tmp: Path) -> list[tuple[list[str], str]]:
         (["export", "pretrained", "--onnx", str(tmp)], "is a folder"),
         (["export", "pretrained", "--onnx", str(a_file / "x.onnx")], "--onnx"),
         (["export", "pretrained"], "--onnx"),
+        (["explain", "pretrained", "--suite", "nope", "--out", out], "unknown suite 'nope'"),
+        (["explain", "pretrained", "--out", str(tmp)], "is a folder"),
+        (["explain", "pretrained", "--out", str(a_file / "x.png")], "--out"),
+        (["explain", "pretrained", "--episode", "-1", "--out", out], "episode = -1"),
+        (["explain", "pretrained", "--steps", "0", "--out", out], "need an integer >= 1"),
+        (["explain", "pretrained"], "--out"),
+        (["explain", str(tmp / "missing"), "--out", out], "no actor.json"),
+        (["fit-values", str(run)], "not an npprl train run folder"),
+        (["fit-values", str(run), "--episodes", "1"], "need at least 2"),
         (["console", "--port", "70000"], "port number"),
         (["console", "--port", "-1"], "port number"),
         (["console", "--port", "http"], "port number"),

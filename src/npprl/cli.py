@@ -434,6 +434,49 @@ def _export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _explain(args: argparse.Namespace) -> int:
+    from npprl.evaluation import suites
+
+    if args.suite not in suites.SUITES:
+        print(
+            f"npprl explain: unknown suite {args.suite!r}; known: {list(suites.SUITES)}",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        _writable_file(args.out, "--out")
+        if args.json is not None:
+            _writable_file(args.json, "--json")
+        from npprl.evaluation import explained as ex
+
+        policy, split = ex.load_actor(args.source)
+        result = ex.explain_episode(policy, args.suite, args.episode, steps=args.steps)
+        ex.plot(result, args.out, f"{args.source}, {args.suite} episode {args.episode}", split)
+    except (CliError, FileNotFoundError, ValueError, ImportError) as exc:
+        print(f"npprl explain: {exc}", file=sys.stderr)
+        return 2
+    summary = result.summary()
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {args.out}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _fit_values(args: argparse.Namespace) -> int:
+    try:
+        from npprl.explain.values import fit_run
+
+        split = fit_run(args.run, episodes=args.episodes)
+    except (FileNotFoundError, ValueError, ImportError) as exc:
+        print(f"npprl fit-values: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(split.meta, indent=2))
+    print(f"wrote {args.run / 'actor' / 'values.json'} and values.pt")
+    return 0
+
+
 def _report(args: argparse.Namespace) -> int:
     from npprl.evaluation.report import write_report
 
@@ -459,23 +502,27 @@ def _console(args: argparse.Namespace) -> int:
     import uvicorn
 
     from npprl.agents.actor import ActorPolicy
-    from npprl.agents.pretrained import load_pretrained
+    from npprl.agents.pretrained import pretrained_dir
     from npprl.console.server import create_app
     from npprl.console.session import ConsoleSession
     from npprl.evaluation.controllers import actor_dir
+    from npprl.explain.values import ValueSplit
 
     agent = None
+    values = None
     mode = args.controller
     try:
+        folder = None
         if args.controller not in ("pi", "mpc", "manual"):
-            agent = (
-                load_pretrained()
-                if args.controller == "pretrained"
-                else ActorPolicy.load(actor_dir(Path(args.controller)))
-            )
+            pretrained = args.controller == "pretrained"
+            folder = pretrained_dir() if pretrained else actor_dir(Path(args.controller))
             mode = "agent"
         elif args.agent:
-            agent = load_pretrained()
+            folder = pretrained_dir()
+        if folder is not None:
+            agent = ActorPolicy.load(folder)
+            # the agent's value heads, when its folder has them: the expected-return split
+            values = ValueSplit.load(folder) if (folder / "values.json").exists() else None
     except (FileNotFoundError, ValueError) as exc:
         print(f"npprl console: {exc}", file=sys.stderr)
         return 2
@@ -495,7 +542,11 @@ def _console(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"npprl console: --audit-log {audit}: {exc}", file=sys.stderr)
         return 2
-    session = ConsoleSession(agent, mode)
+    try:
+        session = ConsoleSession(agent, mode, values=values)
+    except ValueError as exc:  # value heads that do not fit the agent
+        print(f"npprl console: {exc}", file=sys.stderr)
+        return 2
     app = create_app(
         session,
         host=args.host,
@@ -600,6 +651,30 @@ def main(argv: list[str] | None = None) -> int:
     x.add_argument("source", help="a run folder, an actor folder, or pretrained / pretrained:NAME")
     x.add_argument("--onnx", type=Path, required=True, help="the .onnx file to write")
     x.set_defaults(func=_export)
+    ex = sub.add_parser(
+        "explain", help="why the agent moved each device in one evaluation episode (Captum)"
+    )
+    ex.add_argument("source", help="pretrained / pretrained:NAME, a run or an actor folder")
+    ex.add_argument("--suite", default="paper-heatup", help="an evaluation suite")
+    ex.add_argument(
+        "--episode", type=int, default=0, help="episode K of the suite (seed 20,000,000 + K)"
+    )
+    ex.add_argument("--out", type=Path, required=True, help="the figure (.png) to write")
+    ex.add_argument("--json", type=Path, help="also write the summary JSON here")
+    ex.add_argument(
+        "--steps",
+        type=_positive,
+        default=256,
+        help="integrated-gradient quadrature points (the error falls as 1/steps)",
+    )
+    ex.set_defaults(func=_explain)
+    fv = sub.add_parser(
+        "fit-values",
+        help="fit the agent's value split by objective (RUN/actor/values.*), checked vs its critic",
+    )
+    fv.add_argument("run", type=Path, help="a run folder of npprl train")
+    fv.add_argument("--episodes", type=_positive, default=64, help="episodes to fit on")
+    fv.set_defaults(func=_fit_values)
     r = sub.add_parser("report", help="write one self-contained HTML report of a run")
     r.add_argument("run", type=Path, help="a run folder of npprl train")
     r.add_argument("--out", type=Path, help="default: RUN/report.html")

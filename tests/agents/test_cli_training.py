@@ -49,11 +49,21 @@ def test_tiny_run_writes_the_whole_run_folder(tmp_path: Path) -> None:
     assert set(evaluation["test"]) >= {"success_rate", "violation_rate", "mean_return"}
     header = (out / "progress.csv").read_text().splitlines()[0].split(",")
     assert header[6:11] == ["survival", "pressure", "level", "temperature", "constraint"]
-    # the run's HTML report, self-contained
+    # the value split by objective, checked against the run's own critic
+    fitted = npprl_cli("fit-values", str(out), "--episodes", "2")
+    assert fitted.returncode == 0, fitted.stderr
+    meta = json.loads((out / "actor" / "values.json").read_text())
+    assert set(meta["faithfulness"]) >= {"pearson_r", "mean_abs_difference", "mean_critic"}
+    # the run's HTML report, self-contained, with its decisions explained
     report = npprl_cli("report", str(out))
     assert report.returncode == 0, report.stderr
     page = (out / "report.html").read_text()
-    assert page.count("data:image/png;base64,") >= 3 and 'src="http' not in page
+    assert page.count("data:image/png;base64,") >= 5 and 'src="http' not in page
+    assert "Decisions explained" in page and "completeness error" in page
+    figure = tmp_path / "why.png"
+    why = npprl_cli("explain", str(out), "--suite", "table1", "--steps", "8", "--out", str(figure))
+    assert why.returncode == 0, why.stderr
+    assert figure.stat().st_size > 10_000 and '"completeness_max"' in why.stdout
     # refusing to overwrite a run by accident
     again = npprl_cli("train", "--out", str(out), *TINY)
     assert again.returncode == 2 and "not empty" in again.stderr

@@ -8,6 +8,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from npprl.agents.actor import ActorPolicy, GoalActor
 from npprl.console.session import ConsoleSession
 from npprl.envs.core import TRACE_COLUMNS
 from tests.console.helpers import TOKEN, authorised
@@ -81,6 +82,16 @@ def test_agent_refused_when_none_is_loaded(tmp_path: Path) -> None:
     with authorised(session) as client:
         response = client.post("/api/controller", json={"mode": "agent"})
         assert response.status_code == 422 and "no agent loaded" in response.json()["detail"]
+    session.close()
+
+
+def test_an_agent_that_observes_the_rate_limit_drives_the_console(tmp_path: Path) -> None:
+    agent = ActorPolicy(
+        GoalActor(14, [16]), {"observe_devices": True, "observe_rate_limit": True, "seed": 0}
+    )
+    session = ConsoleSession(agent, mode="agent", workdir=tmp_path)
+    assert session.core.observation()["observation"].shape == (1, 14)
+    assert session.advance(120) == 120  # two decisions of the agent, no shape error
     session.close()
 
 

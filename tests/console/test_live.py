@@ -95,6 +95,37 @@ def test_browser_drives_the_console(live_server: str, tmp_path: Path) -> None:
         )
         page.wait_for_function("window.consoleState.setpoints.heater === 0.9")
         page.wait_for_function("window.consoleState.devices.heater > 0.89", timeout=30_000)
+        # the agent in control: the Why panel says what moved each device
+        page.check("input[name=mode][value=agent]")
+        page.wait_for_function("window.consoleState.mode === 'agent'")
+        page.wait_for_function(
+            "window.consoleWhy !== null && "
+            "document.querySelectorAll('#why-devices .why-device').length === 5",
+            timeout=30_000,
+        )
+        for device in ("charging", "letdown", "heater", "rhr_hx_discharge", "spray"):
+            block = page.locator(f"#why-{device}")
+            assert device in block.inner_text()
+            assert block.locator("li.contribution").count() == 3
+            assert block.locator("li.contribution .num").first.inner_text()[0] in "+-"
+        assert "no value heads" in page.text_content("#why-return")  # the tiny agent has none
+        # a new decision brings a new explanation (unless the untrained agent broke a limit)
+        explained_at = page.evaluate("window.consoleWhy.time_s")
+        page.wait_for_function(
+            f"window.consoleWhy.time_s >= {explained_at + 60} || window.consoleState.stopped",
+            timeout=30_000,
+        )
+        # what if the heater were held where it is
+        page.select_option("#whatif-device", "heater")
+        page.click("#whatif-run")
+        page.wait_for_function(
+            "window.consoleWhatIf !== null && "
+            "document.getElementById('whatif-result').textContent.includes('held − agent')",
+            timeout=30_000,
+        )
+        result = page.text_content("#whatif-result") or ""
+        assert "heater held at" in result and "agent: P" in result and "held: P" in result
+        assert page.evaluate("window.consoleWhatIf.device") == "heater"
         shot = tmp_path / "console.png"
         page.screenshot(path=str(shot))
         assert shot.stat().st_size > 20_000

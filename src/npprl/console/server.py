@@ -20,7 +20,14 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
 from npprl.console.guard import AuditLog, Guard, Lease, client_id, new_token
-from npprl.console.session import SPEEDS, ConflictError, ConsoleSession, Mode, Speed
+from npprl.console.session import (
+    COUNTERFACTUAL_MINUTES,
+    SPEEDS,
+    ConflictError,
+    ConsoleSession,
+    Mode,
+    Speed,
+)
 from npprl.envs import mdp, scenarios
 from npprl.plant import DEVICES, SNAPSHOTS
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT, PT_LOWER, PT_UPPER
@@ -88,6 +95,17 @@ class StepIn(Strict):
 
 class LeaseIn(Strict):
     release: bool = False
+
+
+class CounterfactualIn(Strict):
+    """Checked by the session, so that a refusal names the value and what is allowed."""
+
+    device: str = Field(max_length=64, description=f"one of {list(DEVICES)}")
+    minutes: int = Field(30, description="allowed range [{}, {}]".format(*COUNTERFACTUAL_MINUTES))
+
+
+NO_AGENT = "no agent loaded: start the console with --controller pretrained or a run folder"
+NO_CAPTUM = 'explanations need Captum: pip install captum (the "explain" extra)'
 
 
 def control(request: Request) -> str:
@@ -325,6 +343,30 @@ def create_app(
     @app.post("/api/scenario")
     async def scenario(body: ScenarioIn, _: Controller) -> dict[str, Any]:
         return await act(lambda: session.scenario(body.name))
+
+    @app.get("/api/explanation")
+    async def explanation() -> dict[str, Any]:
+        """Why the agent sets each device as it does at the current plant state: per device
+        its action, the baseline's, the top contributions and the sums by input group; the
+        completeness error; the expected return by objective (null without value heads).
+        Reads only: no control lease needed."""
+        try:
+            why = await asyncio.to_thread(session.explanation)
+        except ImportError:
+            raise HTTPException(503, NO_CAPTUM) from None
+        if why is None:
+            raise HTTPException(422, NO_AGENT)
+        return why
+
+    @app.post("/api/counterfactual")
+    async def what_if(body: CounterfactualIn) -> dict[str, Any]:
+        """The agent's next ``minutes`` (1 to 120) and the same with ``device`` held where
+        it is, on copies of the plant: end values, violations, difference, trajectories.
+        Reads only: no control lease needed."""
+        try:
+            return await asyncio.to_thread(session.counterfactual, body.device, body.minutes)
+        except ValueError as exc:
+            raise HTTPException(422, str(exc)) from None
 
     @app.get("/api/record.csv")
     async def record() -> StreamingResponse:

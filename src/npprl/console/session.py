@@ -22,6 +22,11 @@ from npprl.control.shield import Shield, shield_for
 from npprl.envs import mdp, scenarios
 from npprl.envs.core import AGENT_STEP_S, TRACE_COLUMNS, HeatupConfig, HeatupCore
 from npprl.envs.records import trace_csv
+from npprl.explain import attribute
+from npprl.explain import counterfactual as what_if_futures
+from npprl.explain.attribution import GROUPS
+from npprl.explain.counterfactual import BRANCHES
+from npprl.explain.values import HEADS, ValueSplit
 from npprl.plant import DEVICES, SNAPSHOTS, Violation
 from npprl.plant.limits import violation
 
@@ -39,6 +44,23 @@ RECORD_LIMIT_BYTES = 1 << 30
 """Disk the per-second record may use (17 float64 columns: about 7.9 million plant seconds)."""
 ADVANCE_CHUNK_S = 60
 """Plant seconds advanced per hold of the session lock: readers wait at most this long."""
+EXPLAIN_STEPS = 128
+"""Integrated-gradient quadrature points of the console's explanation (about 40 ms)."""
+EXPLAIN_TOP = 3
+"""Inputs listed per device in the explanation."""
+COUNTERFACTUAL_MINUTES = (1, 120)
+"""The what-if horizons the console offers [min]."""
+
+
+def _finite(value: Any) -> Any:
+    """``value`` with every non-finite float (a plant outside its model) made None: JSON."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
 
 
 class ConflictError(Exception):
@@ -101,10 +123,16 @@ class ConsoleSession:
         seed: int = 0,
         workdir: Path | None = None,
         record_limit_bytes: int = RECORD_LIMIT_BYTES,
+        values: ValueSplit | None = None,
     ) -> None:
         """``workdir`` holds the record (and the server's audit log); by default a private
-        temporary folder, removed with the session."""
+        temporary folder, removed with the session. ``values`` (the agent's value heads)
+        adds the expected return by objective to the explanation."""
+        if values is not None and agent is None:
+            raise ValueError("value heads given without an agent: load the agent they belong to")
         self.agent = agent
+        self.values = values
+        self._explained: tuple[bytes, dict[str, Any]] | None = None
         if workdir is None:
             workdir = Path(tempfile.mkdtemp(prefix="npprl-console-"))
             self._cleanup = weakref.finalize(self, shutil.rmtree, workdir, ignore_errors=True)
@@ -114,7 +142,11 @@ class ConsoleSession:
         self.record_limit_bytes = record_limit_bytes
         self.record: Record | None = None
         self.trend_epoch = 0
-        self.core = HeatupCore(1, HeatupConfig(observe_devices=True))
+        # the device positions for the PI and the record; the agent's margin feature if it has one
+        rate_margin = agent is not None and agent.observe_rate_limit
+        self.core = HeatupCore(
+            1, HeatupConfig(observe_devices=True, observe_rate_limit=rate_margin)
+        )
         self.pi = PIController()
         self.mpc = MPCController()
         self.mpc.bind(self.core)
@@ -125,6 +157,13 @@ class ConsoleSession:
         self.manual = np.array([0.5, 0.5, 0.5, 0.5, 0.0])
         self.mode: Mode = "pi"
         self._init_shield()
+        if values is not None:
+            size = len(self.core.observation()["observation"][0])
+            dim: Any = values.meta.get("observation_dim")
+            if dim is not None and int(dim) != size:
+                raise ValueError(
+                    f"value heads for {dim} observation features: the agent takes {size}"
+                )
         self.set_mode(mode)
         self.reset("paper-50")
 
@@ -360,6 +399,85 @@ class ConsoleSession:
             "time_to_limit_s": self.time_to_limit_s,
             **self.shield.stats(),
         }
+
+    # -------------------------------------------------------------------- explanation
+    def explanation(self) -> dict[str, Any] | None:
+        """Why the agent sets each device as it does at the current plant state (None when
+        no agent is loaded): its action and the baseline's, the EXPLAIN_TOP inputs that
+        moved it most, the sums by input group, the completeness error, and the expected
+        return by objective when value heads are loaded. Computed once per observation;
+        it only reads (the attribution works on a copy of the actor)."""
+        if self.agent is None:
+            return None
+        with self.lock:
+            obs = self.core.observation()
+            key = self.core.plant.time_s[:1].tobytes() + b"".join(
+                np.ascontiguousarray(obs[k]).tobytes() for k in sorted(obs)
+            )
+            if self._explained is not None and self._explained[0] == key:
+                return {**self._explained[1], "mode": self.mode}
+            why = attribute(self.agent, obs, steps=EXPLAIN_STEPS)
+            grouped = why.grouped()
+            setpoints = mdp.setpoints_from_actions(why.actions[0])
+            devices = {
+                device: {
+                    "action": float(why.actions[0, j]),
+                    "setpoint": float(setpoints[j]),
+                    "baseline_action": float(why.baseline_actions[j]),
+                    "top": [
+                        {"input": name, "value": value}
+                        for name, value in why.top(0, device, EXPLAIN_TOP)
+                    ],
+                    "groups": {g: float(grouped[g][0, j]) for g in GROUPS},
+                    "completeness_error": float(why.completeness[0, j]),
+                }
+                for j, device in enumerate(DEVICES)
+            }
+            expected: dict[str, float] | None = None
+            if self.values is not None:
+                split = self.values.predict(obs).reshape(-1, len(HEADS))[0]
+                expected = dict(zip(HEADS, split.tolist(), strict=True))
+            out: dict[str, Any] = {
+                "time_s": float(self.core.plant.time_s[0]),
+                "steps": EXPLAIN_STEPS,
+                "devices": devices,
+                "completeness_error": float(why.completeness[0].max()),
+                "expected_return": expected,
+                "expected_return_total": None if expected is None else sum(expected.values()),
+            }
+            out = _finite(out)
+            self._explained = (key, out)
+            return {**out, "mode": self.mode}
+
+    def counterfactual(self, device: str, minutes: int) -> dict[str, Any]:
+        """The agent's next ``minutes`` from now, and the same minutes with ``device`` held
+        where it is (the agent deciding the other four), on copies of the plant: the
+        summary (end values, violations, difference) and both trajectories (time in
+        minutes from now; P, V, T). The live plant is not touched."""
+        if self.agent is None:
+            raise ValueError(
+                "no agent loaded: start the console with --controller pretrained or a run folder"
+            )
+        if device not in DEVICES:
+            raise ValueError(f"device = {device!r}: use one of {list(DEVICES)}")
+        lo, hi = COUNTERFACTUAL_MINUTES
+        if isinstance(minutes, bool) or not isinstance(minutes, int) or not lo <= minutes <= hi:
+            raise ValueError(f"minutes = {minutes!r}: allowed range is [{lo}, {hi}]")
+        with self.lock:  # a copy of the plant now; the futures run outside the lock
+            now = self.core.branches(0, 1)
+        what_if = what_if_futures(self.agent, now, 0, device, minutes)
+        trajectory: dict[str, Any] = {
+            "time_min": ((what_if.time_s - what_if.time_s[0]) / 60.0).round(3).tolist()
+        }
+        for b, name in enumerate(BRANCHES):
+            trajectory[name] = {
+                key: what_if.values[b, :, k].round(4).tolist()
+                for k, key in enumerate(mdp.TARGET_KEYS)
+            }
+        out: dict[str, Any] = _finite(
+            {**what_if.summary(), "time_s": float(what_if.time_s[0]), "trajectory": trajectory}
+        )
+        return out
 
     # ------------------------------------------------------------------------ reading
     def _row(self) -> np.ndarray:

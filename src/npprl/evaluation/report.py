@@ -39,6 +39,44 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+EXPLAINED = (("paper-heatup", 0), ("cooldown-a", 0))
+"""The evaluation episodes whose decisions the report explains (``npprl explain``)."""
+EXPLAIN_STEPS = 64
+
+
+def _explained(actor: ActorPolicy, run: Path, d: Path) -> list[str]:
+    """ "Decisions explained": attribution figures of EXPLAINED, with the value split where
+    ``npprl fit-values`` wrote one; a note instead where Captum is not installed."""
+    parts = ["<h2>Decisions explained</h2>"]
+    try:
+        from npprl.evaluation import explained as ex
+    except ImportError as exc:
+        return [*parts, f"<p>Not available: {html.escape(str(exc))} (the explain extra).</p>"]
+    from npprl.explain.values import ValueSplit
+
+    split = ValueSplit.load(run / "actor") if (run / "actor" / "values.json").exists() else None
+    for suite, k in EXPLAINED:
+        result = ex.explain_episode(actor, suite, k, steps=EXPLAIN_STEPS)
+        summary = result.summary()
+        parts.append(
+            _img(
+                ex.plot(result, d / f"explain-{suite}.png", f"{suite} episode {k}", split),
+                f"{suite} episode {k}: what moved each device (integrated gradients, "
+                f"{EXPLAIN_STEPS} steps; completeness error <= {summary['completeness_max']:.3f})",
+            )
+        )
+        parts.append(
+            _table(
+                [
+                    [device, ", ".join(f"{n} {v:.3f}" for n, v in s["top_inputs_overall"][:3])]
+                    for device, s in summary["devices"].items()
+                ],
+                ["device", "inputs that moved it most (mean |attribution|)"],
+            )
+        )
+    return parts
+
+
 def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
     """Write RUN/report.html (or ``out``) and return its path."""
     for required in ("config.toml", "progress.csv", "actor/actor.json"):
@@ -48,7 +86,11 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
     actor = ActorPolicy.load(run / "actor")
     seeds = [TEST_SEED + k for k in range(episodes)]
     eps = run_episodes(
-        lambda o: actor.predict(o)[0], seeds, observe_devices=actor.observe_devices, record=True
+        lambda o: actor.predict(o)[0],
+        seeds,
+        observe_devices=actor.observe_devices,
+        observe_rate_limit=actor.observe_rate_limit,
+        record=True,
     )
     parts = [f"<h1>npprl training run: {html.escape(str(run))}</h1>"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -129,6 +171,7 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
                     "Operating record of a test episode (paper Figs. 5–8)",
                 )
             )
+        parts += _explained(actor, run, d)
     parts.append("<h2>Configuration</h2>")
     parts.append(f"<pre>{html.escape((run / 'config.toml').read_text())}</pre>")
     style = (

@@ -9,6 +9,8 @@ let trendEpoch = null;
 let lastMessage = 0;
 let leaseUntil = 0;
 window.consoleState = null;
+window.consoleWhy = null;
+window.consoleWhatIf = null;
 
 // The launch token comes in the URL that `npprl console` prints (?token=...); it is kept for
 // this tab only and taken out of the address bar. Each tab names itself for the control lease.
@@ -100,6 +102,146 @@ function apply(state, incremental) {
   if (state.record_dropped_from_s !== null) message(`record full: plant seconds after ${state.record_dropped_from_s} s are not recorded`, "error");
   showShield(state.shield);
   draw(state);
+  maybeExplain(state);
+}
+
+// ------------------------------------------------------------------ why the agent acts
+// One GET /api/explanation per new 60-s decision (or target, mode, reset) in agent mode,
+// never two at once: the page asks again only if a new decision came meanwhile.
+const GROUP_LABELS = { pressure: "P", level: "V", temperature: "T", devices: "devices" };
+let whyKey = null, whyBusy = false, whyAgain = false;
+
+// values are null where the plant left its model
+function pct(x) { return x === null || x === undefined ? null : 100 * x; }
+function fixed(x, digits) { return x === null || x === undefined ? "–" : x.toFixed(digits); }
+function signed(x, digits) { return x === null || x === undefined ? "–" : (x >= 0 ? "+" : "") + x.toFixed(digits); }
+// "temperature_deviation" -> "temperature dev." (the full name is the row's tooltip)
+function inputLabel(name) { return name.replace(/_deviation$/, " dev.").replace(/_/g, " "); }
+
+function maybeExplain(state) {
+  $("whatif-run").disabled = !state.agent_available;
+  if (!state.agent_available) { $("why-when").textContent = "no agent loaded"; return; }
+  if (state.mode !== "agent") {
+    $("why-when").textContent = `the ${state.mode} controller is in control: switch to the agent to see why it acts`;
+    $("why").classList.add("stale");
+    whyKey = null;
+    return;
+  }
+  const key = [state.trend_epoch, Math.floor(state.time_s / 60), KEYS.map((k) => state.target[k]).join(",")].join("|");
+  if (key === whyKey) return;
+  whyKey = key;
+  if (whyBusy) { whyAgain = true; return; }
+  explain();
+}
+
+async function explain() {
+  whyBusy = true;
+  try {
+    const why = await api("/api/explanation");
+    window.consoleWhy = why;
+    $("why").classList.toggle("stale", why.mode !== "agent");
+    showWhy(why);
+  } catch (err) {
+    $("why-when").textContent = `no explanation: ${err.message}`;
+  } finally {
+    whyBusy = false;
+    if (whyAgain) { whyAgain = false; explain(); }
+  }
+}
+
+function showWhy(why) {
+  $("why-when").textContent = `at ${(why.time_s / 3600).toFixed(2)} h (completeness error ${fixed(why.completeness_error, 3)})`;
+  const box = $("why-devices");
+  box.textContent = "";
+  DEVICES.forEach((d) => {
+    const e = why.devices[d];
+    const scale = Math.max(...e.top.map((c) => Math.abs(c.value)), 1e-9);
+    const div = document.createElement("div");
+    div.className = "why-device";
+    div.id = `why-${d}`;
+    const head = document.createElement("div");
+    head.innerHTML = `<b></b> <span></span>`;
+    head.querySelector("b").textContent = d;
+    head.querySelector("span").textContent =
+      `action ${signed(e.action, 2)} (setpoint ${fixed(pct(e.setpoint), 0)}%), baseline ${signed(e.baseline_action, 2)}`;
+    div.appendChild(head);
+    const list = document.createElement("ol");
+    e.top.forEach((c) => {
+      const li = document.createElement("li");
+      li.title = `${c.input}: ${signed(c.value, 4)}`;
+      li.className = "contribution";
+      li.innerHTML = `<span class="name"></span><span class="bar"><i></i></span><span class="num"></span>`;
+      li.querySelector(".name").textContent = inputLabel(c.input);
+      const bar = li.querySelector("i");
+      bar.style.width = `${(50 * Math.abs(c.value) / scale).toFixed(1)}%`;
+      bar.className = c.value >= 0 ? "up" : "down";
+      li.querySelector(".num").textContent = signed(c.value, 3);
+      list.appendChild(li);
+    });
+    div.appendChild(list);
+    const groups = document.createElement("small");
+    groups.textContent = "by group: " + Object.entries(e.groups).map(([g, v]) => `${GROUP_LABELS[g] || g} ${signed(v, 2)}`).join("  ");
+    div.appendChild(groups);
+    box.appendChild(div);
+  });
+  showReturn(why);
+}
+
+const HEAD_COLOURS = { survival: "#90a4ae", pressure: "#1565c0", level: "#00897b", temperature: "#e65100", constraint: "#d32f2f", device: "#6d4c41" };
+
+function showReturn(why) {
+  const box = $("why-return");
+  box.textContent = "";
+  if (!why.expected_return) {
+    box.innerHTML = "<small>expected return by objective: no value heads for this agent</small>";
+    return;
+  }
+  const entries = Object.entries(why.expected_return);
+  const sum = entries.reduce((a, [, v]) => a + Math.abs(v), 0) || 1;
+  const bar = document.createElement("div");
+  bar.className = "split";
+  entries.forEach(([head, v]) => {
+    const seg = document.createElement("span");
+    seg.style.width = `${(100 * Math.abs(v) / sum).toFixed(1)}%`;
+    seg.style.background = HEAD_COLOURS[head] || "#888";
+    if (v < 0) seg.className = "negative";
+    seg.title = `${head} ${fixed(v, 1)}`;
+    bar.appendChild(seg);
+  });
+  const text = document.createElement("small");
+  text.textContent = `expected return ${fixed(why.expected_return_total, 1)}: ` +
+    entries.map(([h, v]) => `${h} ${fixed(v, 1)}`).join(", ");
+  box.appendChild(bar);
+  box.appendChild(text);
+}
+
+async function whatIf() {
+  const device = $("whatif-device").value;
+  const out = $("whatif-result");
+  out.className = "";
+  out.textContent = "running both futures…";
+  try {
+    const r = await api("/api/counterfactual", { device, minutes: 30 });
+    window.consoleWhatIf = r;
+    const row = (name, f) => `${name}: P ${fixed(f.pressure_kgcm2, 1)}, V ${fixed(f.level_pct, 1)}, T ${fixed(f.temperature_c, 1)}` +
+      (f.violation ? ` (VIOLATION: ${f.violation})` : " (no violation)");
+    const d = r.held_minus_agent;
+    const lines = [
+      `after ${fixed(r.minutes, 0)} min, ${device} held at ${fixed(pct(r.held_at), 0)}%`,
+      row("agent", r.agent), row("held", r.held),
+      `held − agent: ΔP ${signed(d.pressure_kgcm2, 2)}, ΔV ${signed(d.level_pct, 2)}, ΔT ${signed(d.temperature_c, 2)}`,
+    ];
+    out.textContent = "";
+    lines.forEach((l, i) => {
+      const div = document.createElement("div");
+      div.textContent = l;
+      if (i > 0 && i < 3 && (i === 1 ? r.agent : r.held).violation) div.className = "violated";
+      out.appendChild(div);
+    });
+  } catch (err) {
+    out.textContent = `Refused: ${err.message}`;
+    out.className = "error";
+  }
 }
 
 function showShield(sh) {
@@ -233,6 +375,9 @@ async function init() {
   if (!TOKEN) message("no launch token: open the URL that npprl console printed (…/?token=…)", "error");
   limits = await api("/api/limits");
   limits.snapshots.forEach((s) => $("snapshot").add(new Option(s, s)));
+  DEVICES.forEach((d) => $("whatif-device").add(new Option(d, d)));
+  $("whatif-device").value = "spray";
+  $("whatif-run").addEventListener("click", whatIf);
   Object.entries(limits.scenarios).forEach(([n, d]) => $("scenario").add(new Option(n, n)));
   $("range-v").textContent = `allowed ${limits.target_level_pct[0]}–${limits.target_level_pct[1]} %`;
   $("range-t").textContent = `allowed ${limits.target_temperature_c[0]}–${limits.target_temperature_c[1]} °C`;
