@@ -14,7 +14,7 @@ from npprl import ENV_ID, cli
 from npprl.agents import load_pretrained
 from npprl.agents.onnx_export import max_difference, to_onnx
 from npprl.agents.pretrained import pretrained_dir
-from npprl.deploy import OnnxPolicy, load_onnx, load_onnx_pretrained
+from npprl.deploy import OnnxPolicy, env_kwargs, load_onnx, load_onnx_pretrained
 from npprl.envs.vector import HeatupVectorEnv
 
 
@@ -26,7 +26,7 @@ def test_cli_export_matches_torch_within_1e_5(
     assert "max |difference|" in capsys.readouterr().out
     agent, runtime = load_pretrained(), load_onnx(out)
     assert runtime.card == agent.card and runtime.observe_devices
-    env = HeatupVectorEnv(num_envs=16, observe_devices=True)
+    env = HeatupVectorEnv(num_envs=16, **env_kwargs(agent.card))
     obs, _ = env.reset(seed=123)
     rng = np.random.default_rng(0)
     for _ in range(40):  # states the agent reaches, and states it would not (random actions)

@@ -8,6 +8,7 @@ import torch as th
 from npprl.agents import load_pretrained
 from npprl.agents.pretrained import pretrained_card, pretrained_dir
 from npprl.agents.vec_env import SB3HeatupVecEnv
+from npprl.deploy import env_kwargs
 from npprl.envs.rollout import run_episodes, summarize
 
 SEEDS = [30_000_000 + k for k in range(12)]
@@ -24,7 +25,8 @@ def test_weights_load_without_unpickling() -> None:
 
 def test_card_says_how_it_was_made() -> None:
     card = pretrained_card()
-    assert card["command"].startswith("npprl train --preset fast")
+    # a run of npprl train, or a trial of npprl sweep (the same run folder)
+    assert card["command"].startswith(("npprl train --preset fast", "npprl sweep trial"))
     assert isinstance(card["seed"], int)
     assert card["preset"]["name"] == "fast"
     assert 0.0 <= card["test"]["success_rate"] <= 1.0
@@ -33,7 +35,7 @@ def test_card_says_how_it_was_made() -> None:
 
 def test_predict_single_and_batched() -> None:
     agent = load_pretrained()
-    env = SB3HeatupVecEnv(num_envs=3, observe_devices=agent.observe_devices)
+    env = SB3HeatupVecEnv(num_envs=3, **env_kwargs(agent.card))
     obs = env.reset()
     batched, _ = agent.predict(obs, deterministic=True)
     single, _ = agent.predict({k: v[1] for k, v in obs.items()}, deterministic=True)
@@ -46,7 +48,7 @@ def test_beats_a_random_policy_by_a_wide_margin() -> None:
     agent = load_pretrained()
     rng = np.random.default_rng(0)
     trained = summarize(
-        run_episodes(lambda o: agent.predict(o)[0], SEEDS, observe_devices=agent.observe_devices)
+        run_episodes(lambda o: agent.predict(o)[0], SEEDS, **env_kwargs(agent.card))
     )
     random = summarize(
         run_episodes(

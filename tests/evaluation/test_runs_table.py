@@ -30,3 +30,42 @@ def test_table_shows_each_runs_cells_and_dashes_for_the_rest(
     with pytest.raises(SystemExit):
         main([str(tmp_path / "missing")])
     assert "not a run folder" in capsys.readouterr().err
+
+
+def _fake_run(root: Path, name: str, success: dict[str, float], best: float, last: float) -> Path:
+    run = root / name
+    (run / "evaluation").mkdir(parents=True)
+    for suite, rate in success.items():
+        metrics = {"success_rate": rate, "violation_rate": 0.0, "device_travel_mean": 1.0}
+        (run / "evaluation" / f"{suite}.json").write_text(json.dumps({"metrics": metrics}))
+    evaluation = {"best_validation_success": best, "actor": {"timesteps": 10}, "test": {}}
+    (run / "eval.json").write_text(json.dumps(evaluation))
+    (run / "validation.csv").write_text(f"timesteps,success_rate\n5,{best}\n10,{last}\n")
+    return run
+
+
+def test_iqm_over_runs_is_rliables_with_the_worst_run_and_the_validation_gap(
+    tmp_path: Path,
+) -> None:
+    pytest.importorskip("rliable")
+    from npprl.evaluation.runs_table import iqm_table
+    from npprl.evaluation.suites import SUITES
+
+    rates = [0.2, 0.6, 0.7, 0.8, 1.0]  # IQM of five runs: the middle three, weighted
+    runs = [
+        _fake_run(tmp_path, f"s{k}", dict.fromkeys(SUITES, r), best=1.0, last=1.0 - k / 100)
+        for k, r in enumerate(rates)
+    ]
+    text = iqm_table(runs, reps=200)
+    row = next(line for line in text.splitlines() if line.startswith("| table1 |"))
+    # rliable's IQM (a trimmed mean over the runs' middle half)
+    import numpy as np
+    from rliable import metrics
+
+    expected = metrics.aggregate_iqm(np.array(rates)[:, None])
+    assert row.startswith(f"| table1 | {expected:.1%} [")
+    assert row.endswith(f"| {np.mean(rates):.1%} | 20% |")
+    assert "s4 -4%" in text and "(worst -4%)" in text
+    (runs[0] / "evaluation" / "tech-spec.json").unlink()
+    with pytest.raises(ValueError, match="missing: s0/tech-spec"):
+        iqm_table(runs)

@@ -31,17 +31,23 @@ def goal_features(
     return th.cat([obs, achieved, desired, deviation / 5.0], dim=1)
 
 
+def goal_mlp(observation_dim: int, hidden: list[int]) -> tuple[nn.Sequential, int]:
+    """The hidden layers (Linear + ReLU) over the goal features of ``observation_dim``
+    observation features, and the width of the last."""
+    layers: list[nn.Module] = []
+    width = observation_dim + EXTRA_FEATURES
+    for size in hidden:
+        layers += [nn.Linear(width, size), nn.ReLU()]
+        width = size
+    return nn.Sequential(*layers), width
+
+
 class GoalActor(nn.Module):
     """The SAC actor's deterministic path: deviation features -> MLP -> tanh(mean)."""
 
     def __init__(self, observation_dim: int, hidden: list[int], action_dim: int = 5) -> None:
         super().__init__()
-        layers: list[nn.Module] = []
-        width = observation_dim + EXTRA_FEATURES
-        for size in hidden:
-            layers += [nn.Linear(width, size), nn.ReLU()]
-            width = size
-        self.latent = nn.Sequential(*layers)
+        self.latent, width = goal_mlp(observation_dim, hidden)
         self.mu = nn.Linear(width, action_dim)
         self.log_std = nn.Linear(width, action_dim)
         self.scale: th.Tensor
@@ -55,6 +61,27 @@ class GoalActor(nn.Module):
     ) -> tuple[th.Tensor, th.Tensor]:
         latent = self.latent(self.features(obs, achieved, desired))
         return self.mu(latent), th.clamp(self.log_std(latent), LOG_STD_MIN, LOG_STD_MAX)
+
+
+def save_module(directory: str | Path, name: str, module: nn.Module, card: dict[str, Any]) -> None:
+    """``name``.pt (the state dict) and ``name``.json (the card) in ``directory``."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    th.save(module.state_dict(), directory / f"{name}.pt")
+    (directory / f"{name}.json").write_text(json.dumps(card, indent=2) + "\n")
+
+
+def load_state(module: nn.Module, path: Path, what: str) -> None:
+    """Weights into ``module`` from ``path``, read with ``weights_only=True``; a file that is
+    truncated, foreign, of another shape or holding more than tensors is a ValueError that
+    says it is not ``what`` (never unpickled)."""
+    try:
+        module.load_state_dict(th.load(path, map_location="cpu", weights_only=True))
+    except FileNotFoundError:
+        raise
+    except Exception as exc:
+        first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
+        raise ValueError(f"{path}: not {what} ({type(exc).__name__}: {first})") from None
 
 
 class ActorPolicy(CardPolicy):
@@ -92,10 +119,7 @@ class ActorPolicy(CardPolicy):
         return (out[0] if single else out), None
 
     def save(self, directory: str | Path) -> None:
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        th.save(self.actor.state_dict(), directory / "actor.pt")
-        (directory / "actor.json").write_text(json.dumps(self.card, indent=2) + "\n")
+        save_module(directory, "actor", self.actor, self.card)
 
     @classmethod
     def load(cls, directory: str | Path) -> ActorPolicy:
@@ -113,17 +137,9 @@ class ActorPolicy(CardPolicy):
                 f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"
             ) from None
         actor = GoalActor(observation_dim, hidden)
-        try:
-            state = th.load(directory / "actor.pt", map_location="cpu", weights_only=True)
-            actor.load_state_dict(state)
-        except FileNotFoundError:
-            raise
-        except Exception as exc:  # truncated, foreign, or holding more than tensors
-            first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
-            raise ValueError(
-                f"{directory / 'actor.pt'}: not the weights of the actor that actor.json "
-                f"describes ({type(exc).__name__}: {first})"
-            ) from None
+        load_state(
+            actor, directory / "actor.pt", "the weights of the actor that actor.json describes"
+        )
         return cls(actor, card)
 
     @classmethod

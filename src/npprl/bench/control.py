@@ -2,10 +2,12 @@
 
     python -m npprl.bench.control [--batches 1 10] [--suite paper-heatup] [--candidates 24 240]
 
-Two tables. The lookahead engine: plant-seconds simulated per second for one call that
+Three tables. The lookahead engine: plant-seconds simulated per second for one call that
 predicts K candidates of a one-hour horizon for M live plants. The MPC controller, run over
 whole 6-h episodes of a suite, M episodes in one plant batch: plant-seconds it simulates per
-decision (60 s of plant time), decisions per second, and CPU seconds per 6-h episode. Times
+decision (60 s of plant time), decisions per second, and CPU seconds per 6-h episode. The
+shipped agent: CPU per decision of its network alone, one observation at a time and the
+batch at once, and the MPC's CPU per decision over it (same episodes, same batching). Times
 are CPU time of this process (``time.process_time``), so other work on the machine does not
 count; the kernel is compiled (or loaded from its cache) by the first table.
 """
@@ -62,6 +64,40 @@ def mpc_cost(batch: int, suite: str, seed: int, max_steps: int = EPISODE_STEPS) 
     }
 
 
+def agent_cost(batch: int, suite: str, seed: int) -> dict[str, float]:
+    """CPU seconds per decision of the shipped agent's policy alone (the network, not the
+    plant), on the observations of ``batch`` of its own episodes of ``suite``: one decision
+    at a time (as the console) and the whole batch at once (as the evaluation)."""
+    from npprl.agents import load_pretrained
+
+    agent = load_pretrained()
+    plan = suites.episodes(suite, batch, seed)
+    seen: list[dict[str, np.ndarray]] = []
+
+    def act(obs: dict[str, np.ndarray]) -> np.ndarray:
+        seen.append(obs)
+        return agent.predict(obs)[0]
+
+    run_episodes(
+        act,
+        plan.seeds,
+        plan.options,
+        observe_devices=agent.observe_devices,
+        observe_rate_limit=agent.observe_rate_limit,
+        heatup_rate_limit_c_per_h=plan.heatup_rate_limit_c_per_h,
+    )
+    start = time.process_time()
+    for obs in seen:
+        for i in range(batch):
+            agent.predict({k: v[i] for k, v in obs.items()})
+    single = (time.process_time() - start) / (len(seen) * batch)
+    start = time.process_time()
+    for obs in seen:
+        agent.predict(obs)
+    batched = (time.process_time() - start) / (len(seen) * batch)
+    return {"single_s": single, "batched_s": batched}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batches", type=int, nargs="+", default=[1, 10])
@@ -91,11 +127,22 @@ def main(argv: list[str] | None = None) -> None:
         f"{'episodes':>9} {'plant-s/decision':>17} {'decisions/s':>12} "
         f"{'CPU s/episode':>14} {'success':>8}"
     )
+    mpc_per_decision = {}
     for batch in args.batches:
         r = mpc_cost(batch, args.suite, args.seed, args.max_steps)
+        mpc_per_decision[batch] = r["cpu_s_per_episode"] / EPISODE_STEPS
         print(
             f"{batch:>9} {r['plant_s_per_decision']:>17,.0f} {r['decisions_per_s']:>12,.1f} "
             f"{r['cpu_s_per_episode']:>14.1f} {r['success']:>8.0%}"
+        )
+    print(f"## the shipped agent's policy on {args.suite}: CPU per decision, network only")
+    print(f"{'episodes':>9} {'one at a time':>14} {'batched':>10} {'MPC / agent':>12}")
+    for batch in args.batches:
+        a = agent_cost(batch, args.suite, args.seed)
+        ratio = mpc_per_decision[batch] / a["batched_s" if batch > 1 else "single_s"]
+        print(
+            f"{batch:>9} {a['single_s'] * 1e6:>11,.0f} us {a['batched_s'] * 1e6:>7,.0f} us "
+            f"{ratio:>11,.0f}x"
         )
 
 

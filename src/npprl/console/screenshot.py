@@ -16,9 +16,10 @@ from pathlib import Path
 
 import uvicorn
 
-from npprl.agents.pretrained import load_pretrained
+from npprl.agents.pretrained import load_pretrained, pretrained_dir
 from npprl.console.server import create_app
 from npprl.console.session import ConsoleSession
+from npprl.explain.values import ValueSplit
 
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking"]
 
@@ -28,7 +29,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("--plant-hours", type=float, default=3.0)
     args = parser.parse_args(argv)
-    session = ConsoleSession(load_pretrained(), mode="agent")
+    folder = pretrained_dir()
+    values = ValueSplit.load(folder) if (folder / "values.json").exists() else None
+    session = ConsoleSession(load_pretrained(), mode="agent", values=values)
     session.scenario("cooldown-a")
     session.advance(int(args.plant_hours * 3600))
     session.set_paused(True)
@@ -45,10 +48,10 @@ def main(argv: list[str] | None = None) -> None:
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
-        page = browser.new_page(viewport={"width": 1300, "height": 900})
+        page = browser.new_page(viewport={"width": 1300, "height": 1200})
         page.goto(f"http://127.0.0.1:{port}/?token={app.state.token}")
         page.wait_for_function("window.consoleState && window.consoleState.trend_points > 10")
-        page.wait_for_timeout(500)
+        page.wait_for_timeout(1500)  # the Why panel's first explanation
         args.out.parent.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(args.out))
         browser.close()

@@ -20,7 +20,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from npprl.envs.rollout import run_episodes
+from npprl.envs.rollout import Episode, run_episodes
 from npprl.evaluation import plots, suites
 from npprl.evaluation.controllers import make
 from npprl.evaluation.run import evaluate
@@ -139,9 +139,10 @@ def main(argv: list[str] | None = None) -> None:
         figures / "results-comparison.png",
     )
     agent = make("pretrained")
-    for suite in ("cooldown-a", "cooldown-b", "table1", "target-steps"):
-        plan = suites.episodes(suite, 1, SEED)
-        (episode,) = run_episodes(
+
+    def agent_episodes(suite: str, n: int) -> list[Episode]:
+        plan = suites.episodes(suite, n, SEED)
+        return run_episodes(
             agent.act,
             plan.seeds,
             plan.options,
@@ -149,19 +150,14 @@ def main(argv: list[str] | None = None) -> None:
             observe_rate_limit=agent.observe_rate_limit,
             record=True,
         )
+
+    for suite in ("cooldown-a", "cooldown-b", "table1", "target-steps"):
+        (episode,) = agent_episodes(suite, 1)
         assert episode.record is not None
         plots.operating_record(
             episode.record, figures / f"record-agent-{suite}.png", f"agent, {suite}, seed {SEED}"
         )
-    plan = suites.episodes("paper-heatup", 12, SEED)
-    eps = run_episodes(
-        agent.act,
-        plan.seeds,
-        plan.options,
-        observe_devices=agent.observe_devices,
-        observe_rate_limit=agent.observe_rate_limit,
-        record=True,
-    )
+    eps = agent_episodes("paper-heatup", 12)
     plots.pt_diagram(
         [e.record for e in eps if e.record is not None], figures / "pt-agent-paper-heatup.png"
     )

@@ -2,13 +2,16 @@
 
     make evaluate CONTROLLER=RUN EVAL_OUT=RUN/evaluation        # per run, first
     npprl evaluate --controller RUN --suite S --shield --json RUN/evaluation/S-shield.json
-    python -m npprl.evaluation.runs_table RUN [RUN ...] [--results docs/results.json]
+    python -m npprl.evaluation.runs_table RUN [RUN ...] [--results docs/results.json] [--iqm]
 
 Prints one markdown table: per suite, each run's success, violations and device travel per
 episode (``RUN/evaluation/SUITE.json``; a second row for ``SUITE-shield.json`` where it
 exists), and the same for the tuned PI and the shipped agent from ``docs/results.json``; then
 each run's own validation and test (best validation, the last validation, test success).
-Only reads JSON and CSV files; a missing cell is shown as a dash.
+Only reads JSON and CSV files; a missing cell is shown as a dash. ``--iqm`` (the sweep extra:
+rliable) adds, per suite and over all seven, the runs' interquartile mean of success with its
+95% stratified bootstrap interval, the mean and the worst run; and the same for the gap
+between each run's last and best validation.
 """
 
 from __future__ import annotations
@@ -77,15 +80,78 @@ def _own(run: Path) -> str:
     return f"{best_text} | {last:.0%} | {test['success_rate']:.0%}, {test['violation_rate']:.0%}"
 
 
+def iqm_table(runs: list[Path], reps: int = 2000) -> str:
+    """The runs' success per suite as rliable's IQM [95% CI], mean and worst run; every run
+    needs every suite's RUN/evaluation/SUITE.json."""
+    import numpy as np
+
+    from npprl.evaluation.stats import iqm_by_task
+
+    missing = [f"{r.name}/{s}" for r in runs for s in SUITES if _metrics(_file(r, s)) is None]
+    if missing:
+        raise ValueError(f"--iqm needs every suite of every run; missing: {', '.join(missing)}")
+    scores = np.array(
+        [[float(_metrics(_file(r, s))["success_rate"]) for s in SUITES] for r in runs]  # type: ignore[index]
+    )
+    stats = iqm_by_task(scores, list(SUITES), reps)
+    lines = [
+        f"Success over {len(runs)} runs (rliable's IQM [95% stratified bootstrap CI], "
+        "mean, worst run):",
+        "",
+        "| suite | IQM [95% CI] | mean | worst run |",
+        "|---|---|---|---|",
+    ]
+    for task, st in stats.items():
+        lo, hi = st["iqm_ci"]
+        iqm = f"{st['iqm']:.1%} [{lo:.1%}–{hi:.1%}]"
+        lines.append(f"| {task} | {iqm} | {st['mean']:.1%} | {st['worst']:.0%} |")
+    gaps = [_last_minus_best(r) for r in runs]
+    known = [g for g in gaps if g is not None]
+    if known:
+        lines += [
+            "",
+            "Last minus best validation success per run: "
+            + ", ".join(
+                f"{r.name} {g:+.0%}" for r, g in zip(runs, gaps, strict=True) if g is not None
+            )
+            + f" (worst {min(known):+.0%})",
+        ]
+    return "\n".join(lines)
+
+
+def _file(run: Path, suite: str) -> Path:
+    return run / "evaluation" / f"{suite}.json"
+
+
+def _last_minus_best(run: Path) -> float | None:
+    try:
+        evaluation = json.loads((run / "eval.json").read_text())
+        with (run / "validation.csv").open() as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, ValueError):
+        return None
+    best = evaluation.get("best_validation_success")
+    if best is None or not rows:
+        return None
+    return float(rows[-1]["success_rate"]) - float(best)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--results", type=Path, default=Path("docs/results.json"))
+    parser.add_argument("--iqm", action="store_true", help="add rliable's IQM over the runs")
     args = parser.parse_args(argv)
     missing = [str(r) for r in args.runs if not r.is_dir()]
     if missing:
         parser.error(f"not a run folder: {', '.join(missing)}")
     print(table(args.runs, args.results))
+    if args.iqm:
+        try:
+            print()
+            print(iqm_table(args.runs))
+        except ValueError as exc:
+            parser.error(str(exc))
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
-from npprl.agents.actor import EXTRA_FEATURES, ActorPolicy, goal_features
+from npprl.agents.actor import ActorPolicy, goal_features, goal_mlp, load_state, save_module
 from npprl.deploy import env_kwargs
 from npprl.envs import mdp
 from npprl.envs.vector import HeatupVectorEnv
@@ -48,12 +48,8 @@ class HeadNet(nn.Module):
 
     def __init__(self, observation_dim: int, hidden: list[int]) -> None:
         super().__init__()
-        layers: list[nn.Module] = []
-        width = observation_dim + EXTRA_FEATURES
-        for size in hidden:
-            layers += [nn.Linear(width, size), nn.ReLU()]
-            width = size
-        self.body = nn.Sequential(*layers, nn.Linear(width, len(HEADS)))
+        body, width = goal_mlp(observation_dim, hidden)
+        self.body = nn.Sequential(*body, nn.Linear(width, len(HEADS)))
         self.scale: th.Tensor
         self.register_buffer(
             "scale", th.as_tensor(mdp.GOAL_HALF_RANGE / mdp.TOLERANCE, dtype=th.float32)
@@ -140,10 +136,7 @@ class ValueSplit:
         return out[0] if np.asarray(observation["observation"]).ndim == 1 else out
 
     def save(self, directory: str | Path) -> None:
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        th.save(self.net.state_dict(), directory / "values.pt")
-        (directory / "values.json").write_text(json.dumps(self.meta, indent=2) + "\n")
+        save_module(directory, "values", self.net, self.meta)
 
     @classmethod
     def load(cls, directory: str | Path) -> ValueSplit:
@@ -154,16 +147,11 @@ class ValueSplit:
             if tuple(meta["heads"]) != HEADS:
                 raise ValueError(f"heads {meta['heads']}, expected {list(HEADS)}")
             net = HeadNet(int(meta["observation_dim"]), [int(h) for h in meta["hidden"]])
-            net.load_state_dict(
-                th.load(directory / "values.pt", map_location="cpu", weights_only=True)
-            )
-        except FileNotFoundError:
-            raise
-        except Exception as exc:
-            first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
-                f"{directory}: not npprl value heads ({type(exc).__name__}: {first})"
+                f"{directory / 'values.json'}: not npprl value heads ({type(exc).__name__}: {exc})"
             ) from None
+        load_state(net, directory / "values.pt", "npprl value heads")
         return cls(net.eval(), meta)
 
 

@@ -24,40 +24,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.evaluation.stats import estimates
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
 from npprl.sweep.plan import SweepPlan, finished, load_plan
 
 TEST_TASK = "test"
-
-
-def estimates(
-    scores: dict[str, Any], func: Any, reps: int, seed: int = 0
-) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
-    """rliable's ``get_interval_estimates`` (point estimates and 95% percentile intervals
-    of the stratified bootstrap over runs; a pair of arrays is resampled independently),
-    seeded. rliable 1.2's stratified resampling draws from NumPy's global generator
-    (``np.random.choice``) whatever ``random_state`` says: here that generator is seeded
-    for each estimate, and put back as it was afterwards."""
-    from rliable.library import StratifiedBootstrap, StratifiedIndependentBootstrap
-
-    points: dict[str, Any] = {}
-    intervals: dict[str, NDArray[np.float64]] = {}
-    saved = np.random.get_state()  # noqa: NPY002 (put back below)
-    try:
-        for key, data in scores.items():
-            np.random.seed(seed)  # noqa: NPY002 (rliable draws from the global generator)
-            rng = np.random.default_rng(seed)
-            if isinstance(data, tuple):
-                points[key] = func(*data)
-                bootstrap: Any = StratifiedIndependentBootstrap(*data, seed=rng)
-            else:
-                points[key] = func(data)
-                bootstrap = StratifiedBootstrap(data, seed=rng)
-            intervals[key] = bootstrap.conf_int(func, reps=reps, size=0.95, method="percentile")
-    finally:
-        np.random.set_state(saved)  # noqa: NPY002
-    return points, intervals
 
 
 def task_scores(
