@@ -365,15 +365,22 @@ def _sweep_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(args: argparse.Namespace) -> int:
+def _unknown_suite(command: str, suite: str) -> bool:
+    """Say so (one line, on stderr) when ``suite`` is not an evaluation suite."""
     from npprl.evaluation import suites
+
+    if suite in suites.SUITES:
+        return False
+    print(
+        f"npprl {command}: unknown suite {suite!r}; known: {list(suites.SUITES)}", file=sys.stderr
+    )
+    return True
+
+
+def _evaluate(args: argparse.Namespace) -> int:
     from npprl.evaluation.run import evaluate, save, table
 
-    if args.suite not in suites.SUITES:
-        print(
-            f"npprl evaluate: unknown suite {args.suite!r}; known: {list(suites.SUITES)}",
-            file=sys.stderr,
-        )
+    if _unknown_suite("evaluate", args.suite):
         return 2
     if args.episodes < 1:
         print(f"npprl evaluate: --episodes {args.episodes}: need at least 1", file=sys.stderr)
@@ -435,13 +442,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _explain(args: argparse.Namespace) -> int:
-    from npprl.evaluation import suites
-
-    if args.suite not in suites.SUITES:
-        print(
-            f"npprl explain: unknown suite {args.suite!r}; known: {list(suites.SUITES)}",
-            file=sys.stderr,
-        )
+    if _unknown_suite("explain", args.suite):
         return 2
     try:
         _writable_file(args.out, "--out")

@@ -162,3 +162,11 @@ def test_a_step_returns_one_frozen_result_that_observation_and_infos_come_from()
     for name, value in kept.items():  # a result does not change when the batch moves on
         np.testing.assert_array_equal(getattr(result.reading, name), value)
     assert not result.truncated.any()
+
+
+def test_the_reading_follows_a_changed_heatup_rate_limit() -> None:
+    core = HeatupCore(1, HeatupConfig(observe_rate_limit=True))
+    core.reset_one(0, np.random.default_rng(0), {"heatup_rate_limit_c_per_h": 30.0})
+    assert core.observation()["observation"][0, -1] == pytest.approx(3.0)
+    core.rate_limits[0] = 40.0  # nothing else changed: the cache must still see it
+    assert core.observation()["observation"][0, -1] == pytest.approx(4.0)

@@ -30,6 +30,8 @@ RESET_OPTIONS = (
     "heatup_rate_limit_c_per_h",
 )
 STATE_KEYS = ("pressure_kgcm2", "level_pct", "temperature_c")
+DEVICE_FEATURES = tuple(f"{d}_position" for d in DEVICES)
+"""Names of the device-position features (``observe_devices``)."""
 TRACE_COLUMNS = (
     "time_s",
     "pressure_kgcm2",
@@ -84,12 +86,18 @@ class HeatupConfig:
             _number("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
 
     @property
-    def observation_size(self) -> int:
+    def observation_names(self) -> tuple[str, ...]:
+        """The ``observation`` features in order: the 8 of ``mdp.FEATURES``, the device
+        positions (``observe_devices``), the heat-up-rate margin (``observe_rate_limit``)."""
         return (
-            len(mdp.FEATURES)
-            + (len(DEVICES) if self.observe_devices else 0)
-            + (1 if self.observe_rate_limit else 0)
+            *mdp.FEATURES,
+            *(DEVICE_FEATURES if self.observe_devices else ()),
+            *((mdp.RATE_MARGIN_FEATURE,) if self.observe_rate_limit else ()),
         )
+
+    @property
+    def observation_size(self) -> int:
+        return len(self.observation_names)
 
 
 RATE_LIMIT_RANGE_C_PER_H = (1.0, 200.0)
@@ -148,7 +156,7 @@ class HeatupCore:
         self.trace: list[list[NDArray[np.float64]]] | None = None
         """Per-env per-second rows (TRACE_COLUMNS) of the last step, when enabled."""
         self._now: Reading | None = None
-        self._now_key: tuple[int, bytes, bytes] | None = None
+        self._now_key: tuple[int, bytes, bytes, bytes, bytes] | None = None
 
     # ------------------------------------------------------------------------ reset
     def reset_one(
@@ -364,9 +372,16 @@ class HeatupCore:
     # ---------------------------------------------------------------------- reading
     def now(self) -> Reading:
         """Everything read from the plants at the current time: computed once per change of
-        what it depends on (the plants, the targets, the reference of the change features),
-        which the key below tells without anyone having to say so."""
-        key = (self.plant.version, self.targets.tobytes(), self.previous.tobytes())
+        what it depends on (the plants, the targets, the reference of the change features,
+        the heat-up-rate limits, the last step's device cost), which the key below tells
+        without anyone having to say so."""
+        key = (
+            self.plant.version,
+            self.targets.tobytes(),
+            self.previous.tobytes(),
+            self.rate_limits.tobytes(),
+            self.device_cost.tobytes(),
+        )
         if self._now is None or key != self._now_key:
             self._now = Reading.read(self)
             self._now_key = key

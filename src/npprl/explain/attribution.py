@@ -33,7 +33,9 @@ import torch as th
 from numpy.typing import NDArray
 
 from npprl.agents.actor import ActorPolicy
+from npprl.deploy import env_kwargs
 from npprl.envs import mdp
+from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
 from npprl.plant import DEFAULT_DEVICES, DEVICES
 
 CURRENT = ("pressure", "level", "temperature")
@@ -44,7 +46,7 @@ GROUPS = {
     "temperature": ("temperature", "temperature_deviation", "temperature_change", "heatup_rate"),
     "limits": ("pt_lower_margin", "pt_upper_margin", "level_lower_margin",
                "level_upper_margin", mdp.RATE_MARGIN_FEATURE),
-    "devices": tuple(f"{d}_position" for d in DEVICES),
+    "devices": DEVICE_FEATURES,
 }  # fmt: skip
 """Inputs by what they are about (the console's and the plots' grouping). The PT margins are
 functions of P and T together, so they are a group of their own: put with pressure, they
@@ -53,17 +55,12 @@ REFERENCE_STATE = (27.5, 40.0, 145.0)
 """The baseline's plant state: P [kg/cm²], V [%], T [°C] (the goal scaling's centre)."""
 DEFAULT_STEPS = 256
 """Quadrature points: the ReLU and deviation-clip kinks make the error fall as 1/steps
-(on the npprl 0.4 agent at 256: median error 0.001–0.004, worst 0.04–0.06; docs/explain.md)."""
+(the shipped npprl 0.4 agent at 256: median 0.0008–0.0026, worst 0.030–0.044; explain.md)."""
 
 
 def observation_names(card: dict[str, Any]) -> tuple[str, ...]:
     """Names of the ``observation`` features an actor with this card takes, in order."""
-    names = list(mdp.FEATURES)
-    if card["observe_devices"]:
-        names += [f"{d}_position" for d in DEVICES]
-    if card.get("observe_rate_limit", False):
-        names.append(mdp.RATE_MARGIN_FEATURE)
-    return tuple(names)
+    return HeatupConfig(**env_kwargs(card)).observation_names
 
 
 def input_names(card: dict[str, Any]) -> tuple[str, ...]:
@@ -75,10 +72,11 @@ def baseline(card: dict[str, Any]) -> dict[str, NDArray[np.float32]]:
     """The documented baseline observation (module docstring) for an actor with this card."""
     state = np.array([REFERENCE_STATE])
     features = mdp.features(state, state, np.zeros(1))[0].astype(np.float64)
+    observed = env_kwargs(card)
     extra: list[float] = []
-    if card["observe_devices"]:
+    if observed["observe_devices"]:
         extra += list(DEFAULT_DEVICES)
-    if card.get("observe_rate_limit", False):
+    if observed["observe_rate_limit"]:
         extra.append(mdp.RATE_MARGIN_CLIP)
     goal = mdp.normalize_goal(state)[0]
     return {
