@@ -353,7 +353,9 @@ def _sweep_report(args: argparse.Namespace) -> int:
         unknown = sorted(set(args.suites) - set(SUITES))
         if unknown:
             raise CliError(f"--suites {' '.join(unknown)}: unknown; known: {', '.join(SUITES)}")
-        data = write_report(Path(args.sweep), list(args.suites), args.episodes, args.reps)
+        data = write_report(
+            Path(args.sweep), list(args.suites), args.episodes, args.reps, args.more
+        )
     except (CliError, FileNotFoundError, ValueError) as exc:
         print(f"npprl sweep-report: {exc}", file=sys.stderr)
         return 2
@@ -623,7 +625,14 @@ def main(argv: list[str] | None = None) -> int:
     _add_preset_flags(w, skip=frozenset({"her"}))  # --her above: a list of modes
     w.set_defaults(func=_sweep)
     wr = sub.add_parser("sweep-report", help="IQM, intervals, profiles of a sweep (rliable)")
-    wr.add_argument("sweep", type=Path, help="a sweep folder of npprl sweep")
+    wr.add_argument("sweep", type=Path, help="a sweep folder of npprl sweep (the report's)")
+    wr.add_argument(
+        "more",
+        type=Path,
+        nargs="*",
+        help="more sweep folders of the same preset, pooled into the report (other seeds or "
+        "variants; a variant and seed in two folders is refused)",
+    )
     wr.add_argument("--suites", nargs="*", default=[], help="evaluation suites to add as tasks")
     wr.add_argument("--episodes", type=_positive, default=100, help="episodes per suite")
     wr.add_argument("--reps", type=_positive, default=2000, help="bootstrap resamples")

@@ -18,9 +18,11 @@ GOOD = [0.9, 0.95, 0.97, 1.0, 0.93]
 POOR = [0.2, 0.5, 0.35, 0.1, 0.4]
 
 
-def _sweep(root: Path) -> plans.SweepPlan:
-    variants = plans.variants_of(plans.parse_grid([], ["future", "off"]))
-    plan = plans.SweepPlan("fast", (0, 1, 2, 3, 4), variants, 10, 1)
+def _sweep(
+    root: Path, her: tuple[str, ...] = ("future", "off"), seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+) -> plans.SweepPlan:
+    variants = plans.variants_of(plans.parse_grid([], list(her)))
+    plan = plans.SweepPlan("fast", seeds, variants, 10, 1)
     plans.save_plan(root, plan, ["npprl", "sweep"])
     for trial in plan.trials:
         scores = GOOD if trial.variant == "her-future" else POOR
@@ -71,3 +73,29 @@ def test_report_of_a_sweep_with_nothing_finished(tmp_path: Path) -> None:
     data = write_report(tmp_path, [], 10, reps=100)
     assert data["statistics"] is None
     assert "0 of 1 trials finished" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.timeout(120)
+def test_sweeps_of_one_preset_pool_into_one_report(tmp_path: Path) -> None:
+    """Seeds of a variant run in two sweeps count together; another sweep adds a variant;
+    a (variant, seed) in two folders, or another preset, is refused in one line."""
+    first, second, third = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    _sweep(first, ("future",), (0, 1, 2))
+    _sweep(second, ("future",), (3, 4))
+    _sweep(third, ("off",))
+    data = write_report(first, [], 10, reps=300, more=[second, third])
+    assert data["statistics"]["runs"] == {"her-future": 5, "her-off": 4}
+    assert data["sweeps"] == [str(first), str(second), str(third)]
+    pooled = (first / "report.md").read_text()
+    # the same numbers as one sweep holding every trial
+    _sweep(tmp_path / "one")
+    whole = write_report(tmp_path / "one", [], 10, reps=300)
+    assert data["statistics"]["iqm"] == whole["statistics"]["iqm"]
+    assert f"Pooled from {first}, {second}, {third}." in pooled
+    assert "Unfinished (left out): her-off-seed4." in pooled
+    with pytest.raises(ValueError, match=r"her-future seed 3 is in both .*b and .*b"):
+        write_report(first, [], 10, reps=100, more=[second, second])
+    other = tmp_path / "d"
+    plans.save_plan(other, plans.SweepPlan("paper", (9,), {"base": {}}, 10, 1), ["npprl"])
+    with pytest.raises(ValueError, match=r"preset 'paper', but .*a has 'fast'"):
+        write_report(first, [], 10, reps=100, more=[other])

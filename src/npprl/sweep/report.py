@@ -5,6 +5,11 @@ tasks, the probability of improvement between every pair of variants, and learni
 (validation success, IQM with its interval at each validation); markdown and one HTML page
 with the figures embedded.
 
+Several sweep folders of one preset can be pooled into one report (``npprl sweep-report A B
+...``): seeds of a variant run at different times (or on different clusters) count together,
+and a variant named in two folders must change the same preset fields in both. A (variant,
+seed) in two folders is refused: it would count twice.
+
 The tasks: each run's own test (``eval.json``, 100 unseen paper-heatup episodes by default)
 and, with ``--suites``, the evaluation suites run by each run's actor (``--episodes`` each,
 kept in RUN/evaluation/sweep-SUITE-N.json, so a second report does not run them again). A
@@ -18,6 +23,8 @@ import html
 import itertools
 import json
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,22 +34,88 @@ from numpy.typing import NDArray
 from npprl.evaluation.stats import estimates
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
-from npprl.sweep.plan import SweepPlan, finished, load_plan
+from npprl.sweep.plan import Trial, finished, load_plan
 
 TEST_TASK = "test"
 
 
+@dataclass(frozen=True)
+class Entry:
+    """One trial and the sweep folder it belongs to."""
+
+    root: Path
+    trial: Trial
+
+    @property
+    def run(self) -> Path:
+        return self.root / "runs" / self.trial.name
+
+    @property
+    def finished(self) -> bool:
+        return finished(self.root, self.trial)
+
+
+@dataclass(frozen=True)
+class Pool:
+    """The trials of one or more sweep folders of the same preset, reported as one sweep."""
+
+    roots: tuple[Path, ...]
+    preset: str
+    variants: dict[str, dict[str, Any]]
+    entries: tuple[Entry, ...]
+
+    @property
+    def seeds(self) -> list[int]:
+        return sorted({e.trial.seed for e in self.entries})
+
+
+def pool(roots: Sequence[Path]) -> Pool:
+    """Read the plans of ``roots`` and merge them (see the module docstring); a clear error
+    for a mismatch."""
+    if not roots:
+        raise ValueError("no sweep folder given")
+    entries: list[Entry] = []
+    variants: dict[str, dict[str, Any]] = {}
+    where: dict[tuple[str, int], Path] = {}
+    preset = None
+    for root in roots:
+        plan = load_plan(root)
+        if preset is None:
+            preset = plan.preset
+        elif plan.preset != preset:
+            raise ValueError(
+                f"{root}: preset {plan.preset!r}, but {roots[0]} has {preset!r}; "
+                "only sweeps of one preset can be pooled"
+            )
+        for name, changes in plan.variants.items():
+            if variants.setdefault(name, changes) != changes:
+                raise ValueError(
+                    f"{root}: variant {name!r} changes {changes}, elsewhere {variants[name]}"
+                )
+        for trial in plan.trials:
+            key = (trial.variant, trial.seed)
+            if key in where:
+                raise ValueError(
+                    f"{trial.variant} seed {trial.seed} is in both {where[key]} and {root}; "
+                    "it would count twice"
+                )
+            where[key] = root
+            entries.append(Entry(root, trial))
+    assert preset is not None
+    return Pool(tuple(roots), preset, variants, tuple(entries))
+
+
 def task_scores(
-    root: Path, plan: SweepPlan, suites: list[str], episodes: int
+    sweep: Pool, suites: list[str], episodes: int
 ) -> dict[str, dict[int, dict[str, float]]]:
     """variant -> seed -> task -> success rate, for the finished trials."""
     from npprl.evaluation.run import evaluate
 
     out: dict[str, dict[int, dict[str, float]]] = {}
-    for trial in plan.trials:
-        if not finished(root, trial):
+    for entry in sweep.entries:
+        if not entry.finished:
             continue
-        run = root / "runs" / trial.name
+        run = entry.run
         data = read_json_object(run / "eval.json") or {}
         scores = {TEST_TASK: float(data["test"]["success_rate"])}
         for suite in suites:
@@ -54,19 +127,19 @@ def task_scores(
                 cache.parent.mkdir(parents=True, exist_ok=True)
                 write_text_atomically(cache, json.dumps(result, indent=1) + "\n")
             scores[suite] = float(result["metrics"]["success_rate"])
-        out.setdefault(trial.variant, {})[trial.seed] = scores
+        out.setdefault(entry.trial.variant, {})[entry.trial.seed] = scores
     return out
 
 
-def curves(root: Path, plan: SweepPlan) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
+def curves(sweep: Pool) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
     """variant -> (validation timesteps, success (runs, points)), on the timesteps every
     finished run of the variant has."""
     out: dict[str, tuple[NDArray[np.float64], NDArray[Any]]] = {}
-    for variant in plan.variants:
+    for variant in sweep.variants:
         series: list[dict[int, float]] = []
-        for trial in plan.trials:
-            path = root / "runs" / trial.name / "validation.csv"
-            if trial.variant != variant or not finished(root, trial) or not path.is_file():
+        for entry in sweep.entries:
+            path = entry.run / "validation.csv"
+            if entry.trial.variant != variant or not entry.finished or not path.is_file():
                 continue
             with path.open() as fh:
                 series.append(
@@ -203,20 +276,22 @@ def _pct(x: float) -> str:
 
 
 def markdown(
-    root: Path,
-    plan: SweepPlan,
+    out: Path,
+    sweep: Pool,
     scores: dict[str, dict[int, dict[str, float]]],
     stats: dict[str, Any] | None,
     figures: list[Path],
 ) -> str:
     tasks: list[str] = stats["tasks"] if stats else [TEST_TASK]
-    lines = [f"# Sweep {root.name}", ""]
+    lines = [f"# Sweep {out.name}", ""]
+    if len(sweep.roots) > 1:
+        lines += [f"Pooled from {', '.join(str(r) for r in sweep.roots)}.", ""]
     lines.append(
-        f"Preset `{plan.preset}`, seeds {', '.join(map(str, plan.seeds))}; "
-        f"{sum(len(s) for s in scores.values())} of {len(plan.trials)} trials finished. "
+        f"Preset `{sweep.preset}`, seeds {', '.join(map(str, sweep.seeds))}; "
+        f"{sum(len(s) for s in scores.values())} of {len(sweep.entries)} trials finished. "
         f"Tasks: {', '.join(tasks)} (success rate)."
     )
-    unfinished = [t.name for t in plan.trials if not finished(root, t)]
+    unfinished = [e.trial.name for e in sweep.entries if not e.finished]
     if unfinished:
         lines += ["", f"Unfinished (left out): {', '.join(unfinished)}."]
     few = [v for v, n in (stats or {}).get("runs", {}).items() if n < 5]
@@ -250,22 +325,30 @@ def markdown(
             cells = " | ".join(_pct(per_seed[seed].get(t, math.nan)) for t in tasks)
             lines.append(f"| {v} | {seed} | {cells} |")
     for path in figures:
-        lines += ["", f"![{path.stem}]({path.relative_to(root)})"]
+        lines += ["", f"![{path.stem}]({path.relative_to(out)})"]
     return "\n".join(lines) + "\n"
 
 
-def write_report(root: Path, suites: list[str], episodes: int, reps: int = 2000) -> dict[str, Any]:
-    """report.md, report.html, report.json and figures/ in the sweep folder."""
-    plan = load_plan(root)
-    scores = task_scores(root, plan, suites, episodes)
+def write_report(
+    root: Path,
+    suites: list[str],
+    episodes: int,
+    reps: int = 2000,
+    more: Sequence[Path] = (),
+) -> dict[str, Any]:
+    """report.md, report.html, report.json and figures/ in the sweep folder ``root``, over
+    its trials and those of the sweep folders ``more`` (pooled, see ``pool``)."""
+    sweep = pool([root, *more])
+    scores = task_scores(sweep, suites, episodes)
     tasks = [TEST_TASK, *suites]
-    curve_data = curves(root, plan)
+    curve_data = curves(sweep)
     stats = statistics(scores, tasks, reps) if scores else None
     figures = _figures(stats, curve_data, root / "figures", reps) if stats else []
-    text = markdown(root, plan, scores, stats, figures)
+    text = markdown(root, sweep, scores, stats, figures)
     write_text_atomically(root / "report.md", text)
     write_text_atomically(root / "report.html", _html(text, root))
     data: dict[str, Any] = {
+        "sweeps": [str(r) for r in sweep.roots],
         "scores": {v: {str(k): s for k, s in d.items()} for v, d in scores.items()},
         "statistics": stats,
     }
