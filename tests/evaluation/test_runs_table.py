@@ -38,7 +38,8 @@ def _fake_run(root: Path, name: str, success: dict[str, float], best: float, las
     for suite, rate in success.items():
         metrics = {"success_rate": rate, "violation_rate": 0.0, "device_travel_mean": 1.0}
         (run / "evaluation" / f"{suite}.json").write_text(json.dumps({"metrics": metrics}))
-    evaluation = {"best_validation_success": best, "actor": {"timesteps": 10}, "test": {}}
+    test = {"success_rate": last, "violation_rate": 0.0}
+    evaluation = {"best_validation_success": best, "actor": {"timesteps": 10}, "test": test}
     (run / "eval.json").write_text(json.dumps(evaluation))
     (run / "validation.csv").write_text(f"timesteps,success_rate\n5,{best}\n10,{last}\n")
     return run
@@ -69,3 +70,19 @@ def test_iqm_over_runs_is_rliables_with_the_worst_run_and_the_validation_gap(
     (runs[0] / "evaluation" / "tech-spec.json").unlink()
     with pytest.raises(ValueError, match="missing: s0/tech-spec"):
         iqm_table(runs)
+
+
+def test_runs_are_labelled_and_the_table_fills_a_documents_section(tmp_path: Path) -> None:
+    runs = [_fake_run(tmp_path, f"run{k}", {"table1": 0.5 + k / 4}, 1.0, 0.9) for k in (0, 1)]
+    doc = tmp_path / "doc.md"
+    doc.write_text("before\n<!-- begin:runs -->\nSTALE\n<!-- end:runs -->\nafter\n")
+    main([*map(str, runs), "--names", "seed 0", "**seed 1**", "--fill", f"{doc}:runs",
+          "--results", str(tmp_path / "none.json")])  # fmt: skip
+    text = doc.read_text()
+    assert text.startswith("before\n<!-- begin:runs -->\n| suite | PI |") and "STALE" not in text
+    assert "| seed 0 | **seed 1** |" in text and text.endswith("<!-- end:runs -->\nafter\n")
+    assert "| table1 | — | — | 50%, 0%, 1.0 | 75%, 0%, 1.0 |" in text
+    with pytest.raises(SystemExit):
+        main([*map(str, runs), "--names", "one"])
+    with pytest.raises(SystemExit):
+        main([str(runs[0]), "--fill", f"{doc}:missing-section"])

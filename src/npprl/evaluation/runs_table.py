@@ -3,6 +3,7 @@
     make evaluate CONTROLLER=RUN EVAL_OUT=RUN/evaluation        # per run, first
     npprl evaluate --controller RUN --suite S --shield --json RUN/evaluation/S-shield.json
     python -m npprl.evaluation.runs_table RUN [RUN ...] [--results docs/results.json] [--iqm]
+        [--names NAME ...] [--fill docs/results.md:SECTION]
 
 Prints one markdown table: per suite, each run's success, violations and device travel per
 episode (``RUN/evaluation/SUITE.json``; a second row for ``SUITE-shield.json`` where it
@@ -11,7 +12,10 @@ each run's own validation and test (best validation, the last validation, test s
 Only reads JSON and CSV files; a missing cell is shown as a dash. ``--iqm`` (the sweep extra:
 rliable) adds, per suite and over all seven, the runs' interquartile mean of success with its
 95% stratified bootstrap interval, the mean and the worst run; and the same for the gap
-between each run's last and best validation.
+between each run's last and best validation. ``--names`` labels the runs (default: their
+folder names); ``--fill DOC:SECTION`` writes the output between ``<!-- begin:SECTION -->`` and
+``<!-- end:SECTION -->`` of DOC instead of printing it (how docs/results.md's tables of runs
+are made).
 """
 
 from __future__ import annotations
@@ -44,9 +48,9 @@ def cell(metrics: dict[str, Any] | None) -> str:
     return f"{metrics['success_rate']:.0%}, {metrics['violation_rate']:.0%}, {total:.1f}"
 
 
-def table(runs: list[Path], results: Path) -> str:
+def table(runs: list[Path], results: Path, names: list[str] | None = None) -> str:
     baseline = json.loads(results.read_text())["metrics"] if results.exists() else {}
-    names = [r.name for r in runs]
+    names = names or [r.name for r in runs]
     head = ["suite", *BASELINES, *names]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for suite in SUITES:
@@ -60,8 +64,8 @@ def table(runs: list[Path], results: Path) -> str:
             lines.append("| " + " | ".join(row) + " |")
     lines += ["", "| run | best validation (at) | last validation | test success, violations |"]
     lines.append("|---|---|---|---|")
-    for run in runs:
-        lines.append(f"| {run.name} | {_own(run)} |")
+    for run, name in zip(runs, names, strict=True):
+        lines.append(f"| {name} | {_own(run)} |")
     return "\n".join(lines)
 
 
@@ -80,10 +84,12 @@ def _own(run: Path) -> str:
     return f"{best_text} | {last:.0%} | {test['success_rate']:.0%}, {test['violation_rate']:.0%}"
 
 
-def iqm_table(runs: list[Path], reps: int = 2000) -> str:
+def iqm_table(runs: list[Path], reps: int = 2000, names: list[str] | None = None) -> str:
     """The runs' success per suite as rliable's IQM [95% CI], mean and worst run; every run
     needs every suite's RUN/evaluation/SUITE.json."""
     import numpy as np
+
+    names = names or [r.name for r in runs]
 
     from npprl.evaluation.stats import iqm_by_task
 
@@ -111,9 +117,7 @@ def iqm_table(runs: list[Path], reps: int = 2000) -> str:
         lines += [
             "",
             "Last minus best validation success per run: "
-            + ", ".join(
-                f"{r.name} {g:+.0%}" for r, g in zip(runs, gaps, strict=True) if g is not None
-            )
+            + ", ".join(f"{n} {g:+.0%}" for n, g in zip(names, gaps, strict=True) if g is not None)
             + f" (worst {min(known):+.0%})",
         ]
     return "\n".join(lines)
@@ -141,17 +145,38 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--results", type=Path, default=Path("docs/results.json"))
     parser.add_argument("--iqm", action="store_true", help="add rliable's IQM over the runs")
+    parser.add_argument("--names", nargs="+", help="a label per run (default: folder names)")
+    parser.add_argument(
+        "--fill", metavar="DOC:SECTION", help="write into DOC's generated SECTION instead"
+    )
     args = parser.parse_args(argv)
     missing = [str(r) for r in args.runs if not r.is_dir()]
     if missing:
         parser.error(f"not a run folder: {', '.join(missing)}")
-    print(table(args.runs, args.results))
+    if args.names is not None and len(args.names) != len(args.runs):
+        parser.error(f"--names: {len(args.names)} names for {len(args.runs)} runs")
+    doc, section = None, None
+    if args.fill is not None:
+        doc_name, sep, section = args.fill.rpartition(":")
+        doc = Path(doc_name)
+        if not sep or not section or not doc.is_file():
+            parser.error(f"--fill {args.fill}: need DOC:SECTION with DOC an existing file")
+    text = table(args.runs, args.results, args.names)
     if args.iqm:
         try:
-            print()
-            print(iqm_table(args.runs))
+            text += "\n\n" + iqm_table(args.runs, names=args.names)
         except ValueError as exc:
             parser.error(str(exc))
+    if doc is None:
+        print(text)
+        return
+    from npprl.plant.report import fill
+
+    try:
+        doc.write_text(fill(doc.read_text(), str(section), text + "\n"))
+    except ValueError as exc:
+        parser.error(f"--fill {args.fill}: {exc}")
+    print(f"updated {doc} ({section})")
 
 
 if __name__ == "__main__":
