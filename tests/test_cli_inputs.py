@@ -54,6 +54,12 @@ def _matrix(tmp: Path) -> list[tuple[list[str], str]]:
             tmp / "card-shape",
             card='{"observation_dim": 13, "hidden": [7], "observe_devices": true}',
         ),
+        # would allocate 8 x 10^18 bytes if the card were believed before the weights
+        "card-huge": _actor(
+            tmp / "card-huge",
+            card='{"observation_dim": 13, "hidden": [1000000000, 1000000000], '
+            '"observe_devices": true}',
+        ),
     }
     a_file = tmp / "a-file.txt"
     a_file.write_text("not a folder")

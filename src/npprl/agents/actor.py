@@ -31,6 +31,26 @@ def goal_features(
     return th.cat([obs, achieved, desired, deviation / 5.0], dim=1)
 
 
+MAX_OBSERVATION_DIM = 256
+MAX_LAYERS = 8
+MAX_WIDTH = 4096
+
+
+def check_architecture(observation_dim: Any, hidden: Any) -> tuple[int, list[int]]:
+    """``observation_dim`` and ``hidden`` of a card, checked before anything is allocated: a
+    card asking for a network of absurd size is refused, naming the value and the range."""
+    if isinstance(observation_dim, bool) or not isinstance(observation_dim, int):
+        raise ValueError(f"observation_dim = {observation_dim!r}: must be an integer")
+    if not 1 <= observation_dim <= MAX_OBSERVATION_DIM:
+        raise ValueError(f"observation_dim = {observation_dim}: allowed 1..{MAX_OBSERVATION_DIM}")
+    if not isinstance(hidden, list) or not 1 <= len(hidden) <= MAX_LAYERS:
+        raise ValueError(f"hidden = {hidden!r}: must be a list of 1..{MAX_LAYERS} layer widths")
+    for width in hidden:
+        if isinstance(width, bool) or not isinstance(width, int) or not 1 <= width <= MAX_WIDTH:
+            raise ValueError(f"hidden width {width!r}: allowed integers 1..{MAX_WIDTH}")
+    return observation_dim, list(hidden)
+
+
 def goal_mlp(observation_dim: int, hidden: list[int]) -> tuple[nn.Sequential, int]:
     """The hidden layers (Linear + ReLU) over the goal features of ``observation_dim``
     observation features, and the width of the last."""
@@ -128,9 +148,7 @@ class ActorPolicy(CardPolicy):
         directory = Path(directory)
         try:
             card = json.loads((directory / "actor.json").read_text())
-            observation_dim, hidden = int(card["observation_dim"]), list(card["hidden"])
-            if observation_dim < 1 or not all(isinstance(h, int) and h >= 1 for h in hidden):
-                raise ValueError("observation_dim and hidden sizes must be integers >= 1")
+            observation_dim, hidden = check_architecture(card["observation_dim"], card["hidden"])
             env_kwargs(card)
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(

@@ -25,7 +25,14 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
-from npprl.agents.actor import ActorPolicy, goal_features, goal_mlp, load_state, save_module
+from npprl.agents.actor import (
+    ActorPolicy,
+    check_architecture,
+    goal_features,
+    goal_mlp,
+    load_state,
+    save_module,
+)
 from npprl.deploy import env_kwargs
 from npprl.envs import mdp
 from npprl.envs.vector import HeatupVectorEnv
@@ -146,7 +153,7 @@ class ValueSplit:
             meta = json.loads((directory / "values.json").read_text())
             if tuple(meta["heads"]) != HEADS:
                 raise ValueError(f"heads {meta['heads']}, expected {list(HEADS)}")
-            net = HeadNet(int(meta["observation_dim"]), [int(h) for h in meta["hidden"]])
+            net = HeadNet(*check_architecture(meta["observation_dim"], meta["hidden"]))
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
                 f"{directory / 'values.json'}: not npprl value heads ({type(exc).__name__}: {exc})"
