@@ -142,7 +142,7 @@ def test_config_is_checked() -> None:
         ShieldConfig(blends=(0.0,))
 
 
-def _verdict(safe: list[bool], lasting: list[float]) -> Check:
+def _verdict(safe: list[bool], lasting: list[float], limit_safe: list[bool] | None = None) -> Check:
     c = len(safe)
     return Check(
         np.array([safe]),
@@ -150,6 +150,7 @@ def _verdict(safe: list[bool], lasting: list[float]) -> Check:
         np.array([lasting], dtype=np.float64),
         np.full((1, c, len(SHIELD_LIMITS)), np.inf),
         np.array([[0.5] * c]),
+        np.array([safe if limit_safe is None else limit_safe]),
     )
 
 
@@ -189,6 +190,51 @@ def test_escapes_run_only_where_no_blend_is_safe(monkeypatch: pytest.MonkeyPatch
     calls.clear()
     (r,) = shield.decide(plant, proposed).interventions
     assert calls == [1, n_blend] and r.blend == 0.75 and r.escape is None
+
+
+def test_without_a_safe_candidate_one_that_keeps_the_limits_comes_first(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """No candidate keeps every margin: the fallback takes the longest-lasting among those
+    predicted to keep every limit itself, even when another lasts longer inside the margins
+    (the case behind two shielded pt_low episodes of a rate-limited heat-up)."""
+    plant = Plant(1)
+    plant.reset(pressure_kgcm2=20.0, level_pct=50.0, temperature_c=92.0)
+    shield = shield_for(28.0)
+    n_blend, n_esc = len(shield.config.blends), len(ESCAPES)
+    verdicts = [
+        _verdict([False], [60.0]),
+        # the 25% blend lasts longest inside the margins but crosses a limit; the 75% and
+        # 100% blends keep the limits, the 75% one longer
+        _verdict([False] * n_blend, [900.0, 60.0, 300.0, 120.0], [False, False, True, True]),
+        _verdict([False] * n_esc, [600.0] * n_esc, [False] * n_esc),
+    ]
+
+    seen: list[int] = []
+
+    def counted(plant: Plant, hold: np.ndarray, indices: object = None) -> Check:
+        v = verdicts[len(seen)]
+        seen.append(1)
+        return v
+
+    monkeypatch.setattr(shield, "check", counted)
+    proposed = np.array([[0.5, 0.5, 0.0, 1.0, 1.0]])
+    (r,) = shield.decide(plant, proposed).interventions
+    assert r.blend == 0.75 and not r.safe_found and r.limits_kept
+    assert shield.stats()["no_safe_candidate"] == 1
+    assert shield.stats()["no_limit_safe_candidate"] == 0
+    # an escape that keeps the limits lasts longer than both limit-keeping blends: it wins
+    verdicts[2] = _verdict([False] * n_esc, [600.0] * n_esc, [False, True] + [False] * 4)
+    seen.clear()
+    (r,) = shield.decide(plant, proposed).interventions
+    assert r.escape == list(ESCAPES)[1] and r.limits_kept
+    # nothing keeps the limits: the longest inside the margins, as before
+    verdicts[1] = _verdict([False] * n_blend, [900.0, 60.0, 300.0, 120.0], [False] * n_blend)
+    verdicts[2] = _verdict([False] * n_esc, [600.0] * n_esc, [False] * n_esc)
+    seen.clear()
+    (r,) = shield.decide(plant, proposed).interventions
+    assert r.blend == 0.25 and r.escape is None and not r.limits_kept
+    assert shield.stats()["no_limit_safe_candidate"] == 1
 
 
 def test_escape_actions_drive_devices_to_their_ends() -> None:

@@ -236,6 +236,9 @@ class Check(NamedTuple):
     worst_margin: NDArray[np.float64]
     """(M, C) smallest margin over limits, samples and models, each in units of its
     requirement (below 1: short; used to rank unsafe candidates)."""
+    limit_safe: NDArray[np.bool_]
+    """(M, C) no model crosses a limit itself (margins 0) within the horizon or the terminal
+    extrapolation: the fallback's first choice when no candidate is ``safe``."""
 
 
 @dataclass
@@ -254,7 +257,10 @@ class Intervention:
     proposed: list[float]
     executed: list[float]
     safe_found: bool
-    """False: no candidate was predicted safe; the one keeping the limits longest ran."""
+    """False: no candidate was predicted safe (every margin kept); the fallback ran."""
+    limits_kept: bool = True
+    """Whether the executed candidate was predicted to keep every limit itself (margins 0;
+    with ``safe_found`` always)."""
     escape: str | None = None
     """The escape action that ran (see ``ESCAPES``), None for a blend."""
 
@@ -276,6 +282,7 @@ class Intervention:
             "executed": dict(zip(DEVICES, self.executed, strict=True)),
             "change": self.change,
             "safe_found": self.safe_found,
+            "limits_kept": self.limits_kept,
             "escape": self.escape,
         }
 
@@ -334,6 +341,7 @@ class Shield:
         self.decisions = 0
         self.intervention_count = 0
         self.no_safe_count = 0
+        self.no_limit_safe_count = 0
         self.by_limit: dict[str, int] = dict.fromkeys(SHIELD_LIMITS, 0)
         self.change_sum = 0.0
 
@@ -370,17 +378,33 @@ class Shield:
         return self._verdict(plant, idx, pred, h.shape[1])
 
     def _verdict(self, plant: Plant, idx: NDArray[np.intp], pred: Prediction, c: int) -> Check:
-        cfg = self.config
         e = len(self.models)
         m = idx.size
         margin = pred.margin.copy()  # (M, C*E, S, L)
-        if cfg.heatup_rate_limit_c_per_h is None:  # a large finite margin keeps slopes finite
-            margin[..., 4] = 1e9
+        if self.config.heatup_rate_limit_c_per_h is None:  # a large finite margin keeps
+            margin[..., 4] = 1e9  # slopes finite
         required = self._required
+        tt = self._crossing_times(pred, margin, required).reshape(m, c, e, len(SHIELD_LIMITS))
+        tt = tt.min(axis=2)
+        t_first = tt.min(axis=2)
+        limit = np.where(np.isfinite(t_first), np.argmax(tt == t_first[..., None], axis=2), -1)
+        scale = np.where(required > 0.0, required, 1.0)
+        norm = np.where(np.isfinite(margin), margin / scale, np.inf)
+        worst = norm.min(axis=(2, 3)).reshape(m, c, e).min(axis=2)
+        bare = self._crossing_times(pred, margin, np.zeros_like(required))
+        limit_safe = ~np.isfinite(bare.min(axis=2).reshape(m, c, e).min(axis=2))
+        return Check(~np.isfinite(t_first), limit, t_first, tt, worst, limit_safe)
+
+    def _crossing_times(
+        self, pred: Prediction, margin: NDArray[np.float64], required: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """(M, C*E, L) seconds until each margin falls below ``required``: at a sample of the
+        horizon, or later along the last 5 minutes' trend (inf: neither)."""
+        cfg = self.config
         crossed = margin < required
         any_crossed = crossed.any(axis=2)
         first = np.argmax(crossed, axis=2)
-        tt = np.where(any_crossed, pred.time_s[first], np.inf)  # (M, C*E, L)
+        tt = np.where(any_crossed, pred.time_s[first], np.inf)
         # a trend the horizon did not stop: extrapolate the last 5 minutes
         back = min(5, margin.shape[2] - 1)
         if back > 0:
@@ -393,13 +417,7 @@ class Shield:
             with np.errstate(divide="ignore", invalid="ignore"):
                 t_cross = pred.time_s[-1] + np.where(slope < 0.0, (end - required) / -slope, 0.0)
             tt = np.where(late, t_cross, tt)
-        tt = tt.reshape(m, c, e, len(SHIELD_LIMITS)).min(axis=2)
-        t_first = tt.min(axis=2)
-        limit = np.where(np.isfinite(t_first), np.argmax(tt == t_first[..., None], axis=2), -1)
-        scale = np.where(required > 0.0, required, 1.0)
-        norm = np.where(np.isfinite(margin), margin / scale, np.inf)
-        worst = norm.min(axis=(2, 3)).reshape(m, c, e).min(axis=2)
-        return Check(~np.isfinite(t_first), limit, t_first, tt, worst)
+        return tt
 
     # ----------------------------------------------------------------------- decision
     def decide(
@@ -438,6 +456,8 @@ class Shield:
             safe_all = np.concatenate(
                 [second.safe, np.zeros((bad.size, len(ESCAPES)), dtype=bool)], axis=1
             )
+            pad = np.zeros((bad.size, len(ESCAPES)), dtype=bool)
+            limit_safe = np.concatenate([second.limit_safe, pad], axis=1)
             lasting = np.concatenate(
                 [second.time_to_limit_s, np.full((bad.size, len(ESCAPES)), -np.inf)], axis=1
             )
@@ -448,6 +468,7 @@ class Shield:
             if stuck.size:
                 third = self.check(plant, cand[stuck, n_blend:], bad[stuck])
                 safe_all[stuck, n_blend:] = third.safe
+                limit_safe[stuck, n_blend:] = third.limit_safe
                 lasting[stuck, n_blend:] = third.time_to_limit_s
                 worst[stuck, n_blend:] = third.worst_margin
             row = {int(i): j for j, i in enumerate(idx.tolist())}
@@ -458,8 +479,12 @@ class Shield:
                 if found:
                     pick = int(safe[0])
                 else:
-                    # the one that keeps the limits longest, then with the largest margin
-                    order = np.lexsort((-worst[j], -lasting[j]))
+                    # among the candidates that keep every limit itself (margins 0) if there
+                    # are any, else among all: the one that keeps the margins longest, then
+                    # with the largest margin (ranking all by the margins alone let a
+                    # candidate that held the heat-up margin a little longer cross pt_low)
+                    pool = limit_safe[j] if limit_safe[j].any() else np.ones_like(limit_safe[j])
+                    order = np.lexsort((-worst[j], -lasting[j], ~pool))
                     pick = int(order[0])
                 out[i] = cand[j, pick]
                 intervened[i] = True
@@ -474,6 +499,7 @@ class Shield:
                     proposed=prop[i].tolist(),
                     executed=out[i].tolist(),
                     safe_found=found,
+                    limits_kept=found or bool(limit_safe[j, pick]),
                     escape=names[pick - n_blend] if pick >= n_blend else None,
                 )
                 records.append(rec_i)
@@ -483,6 +509,7 @@ class Shield:
     def _count(self, rec: Intervention) -> None:
         self.intervention_count += 1
         self.no_safe_count += not rec.safe_found
+        self.no_limit_safe_count += not rec.limits_kept
         self.by_limit[rec.limit] = self.by_limit.get(rec.limit, 0) + 1
         self.change_sum += rec.change
         self.interventions.append(rec)
@@ -491,7 +518,8 @@ class Shield:
 
     def stats(self) -> dict[str, Any]:
         """Decisions checked, interventions (rate, by limit, mean change of setpoints), and
-        decisions at which no candidate was predicted safe."""
+        decisions at which no candidate was predicted safe (and, of those, at which none was
+        predicted to keep even the limits themselves)."""
         n = max(self.decisions, 1)
         k = self.intervention_count
         return {
@@ -501,6 +529,7 @@ class Shield:
             "interventions_by_limit": {lim: c for lim, c in self.by_limit.items() if c},
             "mean_setpoint_change": self.change_sum / k if k else 0.0,
             "no_safe_candidate": self.no_safe_count,
+            "no_limit_safe_candidate": self.no_limit_safe_count,
         }
 
     def filter_actions(
