@@ -399,6 +399,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             args.seed,
             records=args.records,
             shield=args.shield,
+            command_gain=args.command_gain,
         )
     except (CliError, FileNotFoundError, ValueError) as exc:
         print(f"npprl evaluate: {exc}", file=sys.stderr)
@@ -653,6 +654,13 @@ def main(argv: list[str] | None = None) -> int:
         "--shield",
         action="store_true",
         help="pass every action through the safety shield (npprl.control.shield)",
+    )
+    e.add_argument(
+        "--command-gain",
+        type=float,
+        metavar="G",
+        help="move each device only G (0.01-1) of the way to its command per decision "
+        "(npprl.control.command; before the shield)",
     )
     e.set_defaults(func=_evaluate)
     x = sub.add_parser(

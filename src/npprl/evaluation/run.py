@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 import npprl
+from npprl.control.command import command_filter
 from npprl.control.shield import Shield, shield_for
 from npprl.envs.core import HeatupCore
 from npprl.envs.records import write_trace_csv
@@ -29,15 +30,19 @@ def evaluate(
     seed: int,
     records: Path | None = None,
     shield: bool = False,
+    command_gain: float | None = None,
 ) -> dict[str, Any]:
     """Run ``n`` episodes of ``suite`` with ``controller``; the evaluation JSON. With
     ``shield``, every action passes through ``npprl.control.shield`` (which sees the true
     plant, while the controller sees the suite's noisy sensors), and the JSON gains its
-    ``shield`` statistics."""
+    ``shield`` statistics. With ``command_gain``, the controller's commands pass through
+    ``npprl.control.command``'s filter first (then the shield checks what it gives)."""
     plan = suites.episodes(suite, n, seed)
     guard = shield_for(plan.heatup_rate_limit_c_per_h) if shield else None
     t0 = time.perf_counter()
-    eps, spec = run_suite(controller, plan, seed, guard, record=records is not None)
+    eps, spec = run_suite(
+        controller, plan, seed, guard, record=records is not None, command_gain=command_gain
+    )
     wall_s = time.perf_counter() - t0
     if records is not None:
         write_records(eps, records, f"{suite}-{spec.name.replace('/', '_')}")
@@ -49,6 +54,7 @@ def evaluate(
         "seed": seed,
         "sensor_sigma": None if plan.sensor_sigma is None else plan.sensor_sigma.tolist(),
         "heatup_rate_limit_c_per_h": plan.heatup_rate_limit_c_per_h,
+        **({} if command_gain is None else {"command_gain": command_gain}),
         "metrics": aggregate(eps),
         **({} if guard is None else {"shield": {**guard.stats(), "wall_s": wall_s}}),
         "episodes": [_episode(e) for e in eps],
@@ -61,11 +67,16 @@ def run_suite(
     seed: int,
     guard: Shield | None = None,
     record: bool = False,
+    command_gain: float | None = None,
 ) -> tuple[list[Episode], controllers.ControllerSpec]:
     """The episodes of ``plan`` run by ``controller`` as ``npprl evaluate`` runs them: the
     suite's sensor noise in front of the controller, its heat-up-rate limit, and ``guard``
-    (a shield) between the controller and the plant. ``controller``: a name for
-    ``controllers.make``, or a spec built already."""
+    (a shield) between the controller and the plant, after the command filter of
+    ``command_gain`` if given. ``controller``: a name for ``controllers.make``, or a spec
+    built already."""
+    filters = [] if command_gain is None else [command_filter(command_gain)]
+    if guard is not None:
+        filters.append(_filter(guard))
     if isinstance(controller, controllers.ControllerSpec):
         spec = controller
     else:
@@ -81,9 +92,23 @@ def run_suite(
         observe_rate_limit=spec.observe_rate_limit,
         record=record,
         heatup_rate_limit_c_per_h=plan.heatup_rate_limit_c_per_h,
-        action_filter=None if guard is None else _filter(guard),
+        action_filter=_chain(filters),
     )
     return eps, spec
+
+
+def _chain(filters: list[ActionFilter]) -> ActionFilter | None:
+    if len(filters) < 2:
+        return filters[0] if filters else None
+
+    def apply(
+        actions: NDArray[np.float32], core: HeatupCore, active: NDArray[np.bool_]
+    ) -> NDArray[np.float32]:
+        for f in filters:
+            actions = f(actions, core, active)
+        return actions
+
+    return apply
 
 
 def _filter(guard: Shield) -> ActionFilter:
@@ -131,7 +156,8 @@ def table(result: dict[str, Any]) -> str:
 
     lines = [
         f"controller {result['controller']} on {result['suite']}: {m['episodes']} episodes, "
-        f"seed {result['seed']}",
+        f"seed {result['seed']}"
+        + (f", command gain {result['command_gain']}" if "command_gain" in result else ""),
         f"  success            {m['success_rate']:.1%}  (95% CI {lo:.1%}–{hi:.1%})",
         f"  violations         {m['violation_rate']:.1%}" + (f"  ({v})" if v else ""),
         "  objectives met     "
