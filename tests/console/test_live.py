@@ -87,9 +87,20 @@ def test_browser_drives_the_console(live_server: str, tmp_path: Path) -> None:
         page.wait_for_function(
             f"window.consoleState.trend_points > {points + 3}", timeout=30_000
         )  # the trend goes on with the new band
-        # manual mode, then move a slider
-        page.check("input[name=mode][value=manual]")
+        # manual mode, then move a slider; a state pushed between the click and the server's
+        # answer (still in agent mode) must not flip the choice back
+        shown = page.evaluate(
+            """() => {
+              const r = document.querySelector("input[name=mode][value=manual]");
+              r.checked = true;
+              r.dispatchEvent(new Event("change"));
+              apply(Object.assign({}, window.consoleState, {trend: [], trend_from: -1}), false);
+              return r.checked;
+            }"""
+        )
+        assert shown, "a pushed state undid the operator's choice of mode"
         page.wait_for_function("window.consoleState.mode === 'manual'")
+        assert page.is_checked("input[name=mode][value=manual]")
         page.eval_on_selector(
             "#slider-heater", "s => { s.value = 0.9; s.dispatchEvent(new Event('change')); }"
         )

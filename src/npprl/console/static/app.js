@@ -57,6 +57,21 @@ async function api(path, body) {
   return data;
 }
 
+// the operator's choices of mode and shield sent but not yet answered: shown as chosen
+// until the answer (the server's state, or its refusal) comes back
+const pending = { mode: null, shield: null };
+function awaiting(key, value, request) {
+  pending[key] = value;
+  request.finally(() => {
+    if (pending[key] !== value) return;  // a later choice is on its way
+    pending[key] = null;
+    const state = window.consoleState;  // the last state shown (the answer's, if accepted)
+    if (!state) return;
+    document.querySelectorAll("input[name=mode]").forEach((r) => { r.checked = r.value === state.mode; });
+    if (state.shield) $("shield-on").checked = state.shield.on;
+  });
+}
+
 async function command(path, body, ok) {
   try {
     const state = await api(path, body);
@@ -80,7 +95,9 @@ function apply(state, incremental) {
   v.textContent = state.violation ? `VIOLATION: ${state.violation}` : (state.stopped ? `stopped: ${state.stopped}` : "no violation");
   v.className = state.violation || state.stopped ? "bad" : "ok";
   document.querySelectorAll("input[name=mode]").forEach((r) => {
-    r.checked = r.value === state.mode;
+    // a choice the server has not answered yet stays shown (a state pushed meanwhile
+    // still has the old mode)
+    r.checked = r.value === (pending.mode ?? state.mode);
     if (r.value === "agent") r.disabled = !state.agent_available;
   });
   $("manual").disabled = state.mode !== "manual";
@@ -246,7 +263,7 @@ async function whatIf() {
 
 function showShield(sh) {
   if (!sh) return;
-  $("shield-on").checked = sh.on;
+  $("shield-on").checked = pending.shield ?? sh.on;
   const st = $("shield-status");
   st.textContent = sh.on ? `on: ${sh.interventions} of ${sh.decisions} decisions changed` : "OFF: setpoints act unchecked";
   st.className = sh.on ? "ok" : "bad";
@@ -394,8 +411,12 @@ async function init() {
     });
   });
   document.querySelectorAll("input[name=mode]").forEach((r) =>
-    r.addEventListener("change", () => command("/api/controller", { mode: r.value }, `controller: ${r.value}`)));
-  $("shield-on").addEventListener("change", () => command("/api/shield", { on: $("shield-on").checked }, `shield ${$("shield-on").checked ? "on" : "OFF"}`));
+    r.addEventListener("change", () => awaiting("mode", r.value,
+      command("/api/controller", { mode: r.value }, `controller: ${r.value}`))));
+  $("shield-on").addEventListener("change", () => {
+    const on = $("shield-on").checked;
+    awaiting("shield", on, command("/api/shield", { on }, `shield ${on ? "on" : "OFF"}`));
+  });
   $("speed").addEventListener("change", () => command("/api/speed", { speed: $("speed").value }, `speed ${$("speed").value}`));
   $("pause").addEventListener("click", () => command("/api/pause", {}, "paused"));
   $("resume").addEventListener("click", () => command("/api/resume", {}, "running"));
