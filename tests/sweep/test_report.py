@@ -28,15 +28,28 @@ def _sweep(
         scores = GOOD if trial.variant == "her-future" else POOR
         if trial.name == "her-off-seed4":
             continue  # unfinished
-        run = root / "runs" / trial.name
-        run.mkdir(parents=True)
-        final = scores[trial.seed]
-        (run / "eval.json").write_text(
-            json.dumps({"test": {"success_rate": final}, "timesteps": 1000})
-        )
-        rows = [f"{t},{t / 10},{final * t / 1000}" for t in (250, 500, 750, 1000)]
-        (run / "validation.csv").write_text("timesteps,wall_s,success_rate\n" + "\n".join(rows))
+        _result(root / "runs" / trial.name, scores[trial.seed])
     return plan
+
+
+def _result(run: Path, final: float, episodes: int = 10) -> None:
+    run.mkdir(parents=True, exist_ok=True)
+    test = {"success_rate": final, "episodes": float(episodes)}
+    (run / "eval.json").write_text(json.dumps({"test": test, "timesteps": 1000}))
+    rows = [f"{t},{t / 10},{final * t / 1000}" for t in (250, 500, 750, 1000)]
+    (run / "validation.csv").write_text("timesteps,wall_s,success_rate\n" + "\n".join(rows))
+
+
+def _train_run(run: Path, seed: int, final: float, episodes: int = 10, **changes: object) -> Path:
+    """A run folder as ``npprl train`` leaves it (config.toml, eval.json, validation.csv)."""
+    from npprl.agents.presets import get
+    from npprl.agents.training import _config_toml
+
+    run.mkdir(parents=True)
+    preset = get("fast").replace(**changes)
+    (run / "config.toml").write_text(_config_toml(preset, seed, ["npprl", "train"]))
+    _result(run, final, episodes)
+    return run
 
 
 @pytest.mark.timeout(120)
@@ -99,3 +112,37 @@ def test_sweeps_of_one_preset_pool_into_one_report(tmp_path: Path) -> None:
     plans.save_plan(other, plans.SweepPlan("paper", (9,), {"base": {}}, 10, 1), ["npprl"])
     with pytest.raises(ValueError, match=r"preset 'paper', but .*a has 'fast'"):
         write_report(first, [], 10, reps=100, more=[other])
+
+
+@pytest.mark.timeout(120)
+def test_train_runs_pool_as_seeds_of_the_variant_they_match(tmp_path: Path) -> None:
+    """An ``npprl train`` run folder counts as a seed of the variant whose preset it was
+    trained with; one that matches none, was tested on other episodes, repeats a seed or
+    comes first is refused, naming why."""
+    sweep = tmp_path / "sweep"
+    _sweep(sweep, ("future", "off"), (0, 1, 2))
+    runs = tmp_path / "runs"
+    extra = [
+        _train_run(runs / "a", 3, GOOD[3], her="future"),
+        _train_run(runs / "b", 4, GOOD[4], her="future"),
+        _train_run(runs / "c", 3, POOR[3], her="off"),
+    ]
+    data = write_report(sweep, [], 10, reps=300, more=extra)
+    assert data["statistics"]["runs"] == {"her-future": 5, "her-off": 4}
+    assert data["scores"]["her-future"]["4"] == {"test": GOOD[4]}
+    assert data["scores"]["her-off"]["3"] == {"test": POOR[3]}
+    _sweep(tmp_path / "one", ("future", "off"), (0, 1, 2, 3, 4))
+    whole = write_report(tmp_path / "one", [], 10, reps=300)
+    assert data["statistics"]["iqm"]["her-future"] == whole["statistics"]["iqm"]["her-future"]
+
+    other = _train_run(runs / "gamma", 7, 0.5, her="future", gamma=0.9)
+    with pytest.raises(ValueError, match=r"matches no pooled variant.*gamma \(run 0\.9"):
+        write_report(sweep, [], 10, reps=100, more=[other])
+    fewer = _train_run(runs / "fewer", 8, 0.5, episodes=30, her="future")
+    with pytest.raises(ValueError, match="tested on 30 episodes, the sweeps on 10"):
+        write_report(sweep, [], 10, reps=100, more=[fewer])
+    again = _train_run(runs / "again", 1, 0.5, her="future")
+    with pytest.raises(ValueError, match=r"her-future seed 1 is in both .*sweep and .*again"):
+        write_report(sweep, [], 10, reps=100, more=[again])
+    with pytest.raises(FileNotFoundError, match=r"no sweep\.json"):
+        write_report(extra[0], [], 10, reps=100, more=[sweep])

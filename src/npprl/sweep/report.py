@@ -8,7 +8,10 @@ with the figures embedded.
 Several sweep folders of one preset can be pooled into one report (``npprl sweep-report A B
 ...``): seeds of a variant run at different times (or on different clusters) count together,
 and a variant named in two folders must change the same preset fields in both. A (variant,
-seed) in two folders is refused: it would count twice.
+seed) in two folders is refused: it would count twice. A run folder of ``npprl train`` can be
+pooled too (after the first sweep folder): it counts as a seed of the variant whose preset it
+was trained with, field for field, and is refused if it matches none or was tested on other
+episodes.
 
 The tasks: each run's own test (``eval.json``, 100 unseen paper-heatup episodes by default)
 and, with ``--suites``, the evaluation suites run by each run's actor (``--episodes`` each,
@@ -23,6 +26,7 @@ import html
 import itertools
 import json
 import math
+import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,27 +35,33 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.agents.presets import TrainPreset
+from npprl.agents.presets import get as get_preset
 from npprl.evaluation.stats import estimates
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
-from npprl.sweep.plan import Trial, finished, load_plan
+from npprl.sweep.plan import SweepPlan, Trial, finished, load_plan
 
 TEST_TASK = "test"
 
 
 @dataclass(frozen=True)
 class Entry:
-    """One trial and the sweep folder it belongs to."""
+    """One trial and the folder it comes from: a sweep folder, or (``standalone``) the run
+    folder of an ``npprl train`` run counted as that trial."""
 
     root: Path
     trial: Trial
+    standalone: bool = False
 
     @property
     def run(self) -> Path:
-        return self.root / "runs" / self.trial.name
+        return self.root if self.standalone else self.root / "runs" / self.trial.name
 
     @property
     def finished(self) -> bool:
+        if self.standalone:
+            return (self.root / "eval.json").is_file()
         return finished(self.root, self.trial)
 
 
@@ -74,35 +84,86 @@ def pool(roots: Sequence[Path]) -> Pool:
     for a mismatch."""
     if not roots:
         raise ValueError("no sweep folder given")
+    if not (roots[0] / "sweep.json").is_file():
+        load_plan(roots[0])  # the report's folder must be a sweep folder: its clear error
     entries: list[Entry] = []
     variants: dict[str, dict[str, Any]] = {}
     where: dict[tuple[str, int], Path] = {}
-    preset = None
+    plans: list[tuple[Path, SweepPlan]] = []
     for root in roots:
-        plan = load_plan(root)
-        if preset is None:
-            preset = plan.preset
-        elif plan.preset != preset:
+        if (root / "sweep.json").is_file() or not (root / "config.toml").is_file():
+            plans.append((root, load_plan(root)))
+    first = plans[0][1]
+    for root, plan in plans:
+        if plan.preset != first.preset:
             raise ValueError(
-                f"{root}: preset {plan.preset!r}, but {roots[0]} has {preset!r}; "
+                f"{root}: preset {plan.preset!r}, but {roots[0]} has {first.preset!r}; "
                 "only sweeps of one preset can be pooled"
+            )
+        if plan.test_episodes != first.test_episodes:
+            raise ValueError(
+                f"{root}: tested on {plan.test_episodes} episodes, but {roots[0]} on "
+                f"{first.test_episodes}; only sweeps tested alike can be pooled"
             )
         for name, changes in plan.variants.items():
             if variants.setdefault(name, changes) != changes:
                 raise ValueError(
                     f"{root}: variant {name!r} changes {changes}, elsewhere {variants[name]}"
                 )
-        for trial in plan.trials:
-            key = (trial.variant, trial.seed)
-            if key in where:
+    swept = {root for root, _ in plans}
+
+    def add(entry: Entry) -> None:
+        key = (entry.trial.variant, entry.trial.seed)
+        if key in where:
+            raise ValueError(
+                f"{key[0]} seed {key[1]} is in both {where[key]} and {entry.root}; "
+                "it would count twice"
+            )
+        where[key] = entry.root
+        entries.append(entry)
+
+    for root in roots:
+        if root in swept:
+            for trial in load_plan(root).trials:
+                add(Entry(root, trial))
+        else:
+            add(Entry(root, _trial_of_run(root, first, variants), standalone=True))
+    return Pool(tuple(roots), first.preset, variants, tuple(entries))
+
+
+def _trial_of_run(run: Path, plan: SweepPlan, variants: dict[str, dict[str, Any]]) -> Trial:
+    """The trial an ``npprl train`` run folder counts as: the variant whose preset (the pooled
+    sweeps' preset with the variant's changes) equals the one in its config.toml."""
+    path = run / "config.toml"
+    try:
+        with path.open("rb") as fh:
+            seed = tomllib.load(fh)["seed"]
+        trained = TrainPreset.from_toml(path)
+    except (KeyError, TypeError, ValueError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: not an npprl train run's config ({exc})") from None
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        raise ValueError(f"{path}: seed {seed!r} is not an integer")
+    nearest: tuple[int, str, list[str]] | None = None
+    for name, changes in variants.items():
+        wanted = get_preset(plan.preset).replace(**changes)
+        if trained == wanted:
+            data = read_json_object(run / "eval.json")
+            episodes = None if data is None else data.get("test", {}).get("episodes")
+            if episodes is not None and int(episodes) != plan.test_episodes:
                 raise ValueError(
-                    f"{trial.variant} seed {trial.seed} is in both {where[key]} and {root}; "
-                    "it would count twice"
+                    f"{run}: tested on {int(episodes)} episodes, the sweeps on "
+                    f"{plan.test_episodes}; it cannot count as {name} seed {seed}"
                 )
-            where[key] = root
-            entries.append(Entry(root, trial))
-    assert preset is not None
-    return Pool(tuple(roots), preset, variants, tuple(entries))
+            return Trial(f"{name}-seed{seed}", name, seed, changes)
+        a, b = trained.to_dict(), wanted.to_dict()
+        differ = [f"{k} (run {a.get(k)!r}, {name} {b.get(k)!r})" for k in b if a.get(k) != b[k]]
+        if nearest is None or len(differ) < nearest[0]:
+            nearest = (len(differ), name, differ)
+    assert nearest is not None
+    raise ValueError(
+        f"{run}: trained with a preset that matches no pooled variant; the nearest, "
+        f"{nearest[1]}, differs in {', '.join(nearest[2][:4])}"
+    )
 
 
 def task_scores(
