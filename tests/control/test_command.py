@@ -64,11 +64,11 @@ def test_bad_gains_are_refused_naming_the_range(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     for bad in (0.0, 1.5, float("nan"), True):
-        with pytest.raises(ValueError, match=r"allowed range \[0.01, 1.0\]"):
+        with pytest.raises(ValueError, match=r"allowed range is \[0.01, 1.0\]"):
             command_filter(bad)
     args = ["evaluate", "--controller", "pi", "--suite", "cooldown-b", "--episodes", "1"]
     assert cli.main([*args, "--command-gain", "2"]) == 2
-    assert "command gain 2.0: allowed range [0.01, 1.0]" in capsys.readouterr().err
+    assert "command gain = 2.0: allowed range is [0.01, 1.0]" in capsys.readouterr().err
     out = tmp_path / "r.json"
     assert cli.main([*args, "--command-gain", "0.5", "--shield", "--json", str(out)]) == 0
     result = json.loads(out.read_text())

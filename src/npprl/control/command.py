@@ -17,8 +17,6 @@ it has not learnt the slower devices it makes (docs/results.md measures what it 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -32,12 +30,7 @@ GAIN_RANGE = (0.01, 1.0)
 
 def check_gain(gain: float) -> float:
     """``gain`` as a float in GAIN_RANGE, or a ValueError naming it and the range."""
-    lo, hi = GAIN_RANGE
-    if isinstance(gain, bool) or not isinstance(gain, int | float):
-        raise ValueError(f"command gain {gain!r} is not a number; allowed range [{lo}, {hi}]")
-    if not (math.isfinite(gain) and lo <= gain <= hi):
-        raise ValueError(f"command gain {gain}: allowed range [{lo}, {hi}]")
-    return float(gain)
+    return mdp.number_in("command gain", gain, *GAIN_RANGE)
 
 
 def filtered(

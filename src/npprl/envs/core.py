@@ -83,7 +83,7 @@ class HeatupConfig:
             raise ValueError(f"reward = {self.reward!r}: use one of {list(mdp.REWARDS)}")
         limit = self.heatup_rate_limit_c_per_h
         if limit is not None:
-            _number("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
+            mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
 
     @property
     def observation_names(self) -> tuple[str, ...]:
@@ -106,14 +106,6 @@ RATE_LIMIT_RANGE_C_PER_H = (1.0, 200.0)
 
 def _no_limit(limit: float | None) -> float:
     return math.nan if limit is None else float(limit)
-
-
-def _number(name: str, value: Any, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{name} = {value!r} is not a number; allowed range [{lo}, {hi}]")
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise ValueError(f"{name} = {value}: allowed range is [{lo}, {hi}]")
-    return float(value)
 
 
 def check_target(target: Any, params: PlantParams | None = None) -> dict[str, float]:
@@ -200,7 +192,7 @@ class HeatupCore:
         self.schedules[i] = self._schedule(options.get("target_schedule"), params)
         limit = options.get("heatup_rate_limit_c_per_h", self.config.heatup_rate_limit_c_per_h)
         if limit is not None:
-            limit = _number("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
+            limit = mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
         self.rate_limits[i] = _no_limit(limit)
         self.previous[i] = self.values()[i]
         self.action_clip_count[i] = 0
@@ -269,7 +261,7 @@ class HeatupCore:
                 raise ValueError(f"target_schedule entry {entry!r}: need (time_s, target)")
             out.append(
                 (
-                    _number("target_schedule time_s", entry[0], 0.0, 1e9),
+                    mdp.number_in("target_schedule time_s", entry[0], 0.0, 1e9),
                     check_target(entry[1], params),
                 )
             )

@@ -6,6 +6,7 @@ environment so that both, and HER's relabelling, compute exactly the same thing.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
@@ -245,6 +246,16 @@ def heatup_codes(info: Any, shape: tuple[int, ...]) -> NDArray[np.int8]:
     flags = [isinstance(i, dict) and i.get("violation") == HEATUP_RATE_LABEL for i in _infos(info)]
     codes = [Violation.HEATUP_RATE if f else Violation.NONE for f in flags]
     return _per_info(codes, shape, np.int8)
+
+
+def number_in(name: str, value: Any, lo: float, hi: float) -> float:
+    """``value`` as a float if it is a finite number in [lo, hi]; else a ValueError naming
+    ``name``, the value and the allowed range."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} = {value!r} is not a number; allowed range is [{lo}, {hi}]")
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise ValueError(f"{name} = {value}: allowed range is [{lo}, {hi}]")
+    return float(value)
 
 
 # ------------------------------------------------------------------------------- targets
