@@ -453,17 +453,13 @@ class Shield:
             # no blend safe: try the escapes too (a third check, only for those plants)
             stuck = np.flatnonzero(~second.safe.any(axis=1))
             n_blend = blends.size
-            safe_all = np.concatenate(
-                [second.safe, np.zeros((bad.size, len(ESCAPES)), dtype=bool)], axis=1
-            )
-            pad = np.zeros((bad.size, len(ESCAPES)), dtype=bool)
-            limit_safe = np.concatenate([second.limit_safe, pad], axis=1)
-            lasting = np.concatenate(
-                [second.time_to_limit_s, np.full((bad.size, len(ESCAPES)), -np.inf)], axis=1
-            )
-            worst = np.concatenate(
-                [second.worst_margin, np.full((bad.size, len(ESCAPES)), -np.inf)], axis=1
-            )
+            # the escapes' columns: not safe, not lasting, until the third check says
+            unknown = np.zeros((bad.size, len(ESCAPES)), dtype=bool)
+            never = np.full((bad.size, len(ESCAPES)), -np.inf)
+            safe_all = np.concatenate([second.safe, unknown], axis=1)
+            limit_safe = np.concatenate([second.limit_safe, unknown], axis=1)
+            lasting = np.concatenate([second.time_to_limit_s, never], axis=1)
+            worst = np.concatenate([second.worst_margin, never], axis=1)
             cand = np.concatenate([cand, escape_actions(rec)], axis=1)
             if stuck.size:
                 third = self.check(plant, cand[stuck, n_blend:], bad[stuck])
