@@ -146,3 +146,47 @@ def test_train_runs_pool_as_seeds_of_the_variant_they_match(tmp_path: Path) -> N
         write_report(sweep, [], 10, reps=100, more=[again])
     with pytest.raises(FileNotFoundError, match=r"no sweep\.json"):
         write_report(extra[0], [], 10, reps=100, more=[sweep])
+
+
+def test_suite_results_of_make_evaluate_are_reused_only_when_alike(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A RUN/evaluation/SUITE.json with the report's protocol counts as it is; one with the
+    shield, a command filter, other episodes or another controller is evaluated again."""
+    import npprl.evaluation.run as evaluation
+    from npprl.protocol import EVALUATION_SEED
+
+    plan = _sweep(tmp_path, ("future",), (0, 1, 2, 3, 4))
+    asked: list[str] = []
+
+    def fake(controller: str, suite: str, n: int, seed: int) -> dict[str, object]:
+        asked.append(Path(controller).parent.name)
+        return {"metrics": {"success_rate": 0.25, "episodes": n}}
+
+    monkeypatch.setattr(evaluation, "evaluate", fake)
+    alike = {
+        "schema": evaluation.SCHEMA,
+        "suite": "table1",
+        "seed": EVALUATION_SEED,
+        "metrics": {"success_rate": 0.75, "episodes": 10},
+    }
+    for seed, trial in enumerate(plan.trials):
+        run = tmp_path / "runs" / trial.name
+        result = {**alike, "controller": str(run if seed % 2 else run / "actor")}
+        if seed == 1:
+            result["controller"] = str(tmp_path / "elsewhere")
+        elif seed == 2:
+            result["metrics"] = {"success_rate": 0.75, "episodes": 20}
+        elif seed == 3:
+            result["shield"] = {"interventions": 0}
+        elif seed == 4:
+            result["command_gain"] = 0.5
+        (run / "evaluation").mkdir()
+        (run / "evaluation" / "table1.json").write_text(json.dumps(result))
+    data = write_report(tmp_path, ["table1"], 10, reps=100)
+    got = {seed: s["table1"] for seed, s in data["scores"]["her-future"].items()}
+    assert got == {"0": 0.75, "1": 0.25, "2": 0.25, "3": 0.25, "4": 0.25}
+    assert sorted(asked) == [f"her-future-seed{k}" for k in (1, 2, 3, 4)]
+    asked.clear()
+    write_report(tmp_path, ["table1"], 10, reps=100)
+    assert asked == []  # kept in sweep-table1-10.json

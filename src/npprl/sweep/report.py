@@ -15,8 +15,9 @@ episodes.
 
 The tasks: each run's own test (``eval.json``, 100 unseen paper-heatup episodes by default)
 and, with ``--suites``, the evaluation suites run by each run's actor (``--episodes`` each,
-kept in RUN/evaluation/sweep-SUITE-N.json, so a second report does not run them again). A
-trial without a result is listed as unfinished and left out of the statistics.
+kept in RUN/evaluation/sweep-SUITE-N.json, so a second report does not run them again; a
+RUN/evaluation/SUITE.json that ``make evaluate`` wrote with the same protocol is used as it
+is). A trial without a result is listed as unfinished and left out of the statistics.
 """
 
 from __future__ import annotations
@@ -181,7 +182,7 @@ def task_scores(
         scores = {TEST_TASK: float(data["test"]["success_rate"])}
         for suite in suites:
             cache = run / "evaluation" / f"sweep-{suite}-{episodes}.json"
-            result = read_json_object(cache)
+            result = read_json_object(cache) or _evaluated(run, suite, episodes)
             if result is None:
                 result = evaluate(str(run / "actor"), suite, episodes, EVALUATION_SEED)
                 result.pop("episodes", None)
@@ -190,6 +191,31 @@ def task_scores(
             scores[suite] = float(result["metrics"]["success_rate"])
         out.setdefault(entry.trial.variant, {})[entry.trial.seed] = scores
     return out
+
+
+def _evaluated(run: Path, suite: str, episodes: int) -> dict[str, Any] | None:
+    """The result ``make evaluate`` left in RUN/evaluation/SUITE.json if it is the one this
+    report would compute (this run's actor, the suite, the evaluation seed, as many
+    episodes, no shield, no command filter, this schema), else None."""
+    from npprl.evaluation.run import SCHEMA
+
+    result = read_json_object(run / "evaluation" / f"{suite}.json")
+    if result is None:
+        return None
+    try:
+        mine = {run.resolve(), (run / "actor").resolve()}
+        same = (
+            result.get("schema") == SCHEMA
+            and Path(str(result.get("controller"))).resolve() in mine
+            and result.get("suite") == suite
+            and result.get("seed") == EVALUATION_SEED
+            and result["metrics"]["episodes"] == episodes
+            and "shield" not in result
+            and result.get("command_gain") is None
+        )
+    except (KeyError, TypeError, OSError):
+        return None
+    return result if same else None
 
 
 def curves(sweep: Pool) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
