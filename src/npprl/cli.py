@@ -6,7 +6,6 @@ import argparse
 import json
 import os
 import shutil
-import subprocess
 import sys
 from collections.abc import Callable
 from dataclasses import fields
@@ -272,17 +271,9 @@ def _sweep_isolated(argv: list[str]) -> int:
             "Ray's servers will listen on its network interfaces: use a trusted network",
             file=sys.stderr,
         )
-        wrapped = [sys.executable, "-m", "npprl.cli", *argv]
         env = {**os.environ, isolate.ENV_FLAG: "1"}  # do not try again
-    else:
-        env = dict(os.environ)
-    import signal
-
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep itself handles it
-    try:
-        return subprocess.run(wrapped, check=False, env=env).returncode
-    finally:
-        signal.signal(signal.SIGINT, previous)
+        return isolate.run([sys.executable, "-m", "npprl.cli", *argv], env, wrapped=False)
+    return isolate.run(wrapped, dict(os.environ), wrapped=True)
 
 
 def _sweep(args: argparse.Namespace) -> int:
@@ -325,6 +316,7 @@ def _sweep(args: argparse.Namespace) -> int:
             args.address,
             checkpoint_every_s=60.0 * args.checkpoint_every_min,
             max_failures=args.max_failures,
+            threads=args.threads,
         )
     except (CliError, ConnectionError, FileNotFoundError, ValueError) as exc:
         # ConnectionError: no Ray cluster at --address (sweep.json is kept for --resume)
@@ -616,7 +608,20 @@ def main(argv: list[str] | None = None) -> int:
     w.add_argument(
         "--address", help="a running Ray cluster (auto or HOST:PORT); default: this machine"
     )
-    w.add_argument("--cpus-per-trial", type=_positive, default=1)
+    w.add_argument(
+        "--cpus-per-trial",
+        type=_positive,
+        default=1,
+        help="CPUs Ray reserves for each trial (default 1): how many trials run at once",
+    )
+    w.add_argument(
+        "--threads",
+        type=_positive,
+        default=os.environ.get("NPPRL_THREADS", "1"),
+        help="torch threads per trial (default 1, or NPPRL_THREADS), whatever --cpus-per-trial "
+        "reserves: a second thread gains little for these small networks and collapses next "
+        "to a busy process (docs/benchmarks.md)",
+    )
     w.add_argument("--resume", action="store_true", help="finish the unfinished trials")
     w.add_argument("--test-episodes", type=_positive, default=100)
     w.add_argument("--checkpoint-every-min", type=_minutes, default=5.0)

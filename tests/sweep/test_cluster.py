@@ -60,10 +60,37 @@ def _sweep(out: Path, *extra: str) -> list[str]:
     ]
 
 
+def _pid_namespace(outer: int) -> str | None:
+    """The PID namespace of the sweep that ``npprl sweep`` (process ``outer``) runs through
+    unshare."""
+    unshare = isolate.namespace_init(outer)  # the same /proc children lookup, one level up
+    init = None if unshare is None else isolate.namespace_init(unshare)
+    try:
+        return None if init is None else os.readlink(f"/proc/{init}/ns/pid")
+    except OSError:
+        return None
+
+
+def _processes_in(namespace: str) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and os.readlink(entry / "ns" / "pid") == namespace:
+                found.append(int(entry.name))
+        except OSError:
+            continue  # ended meanwhile
+    return found
+
+
 @needs_namespaces
 @pytest.mark.timeout(1200)
-def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> None:
+@pytest.mark.parametrize("stop", ["ctrl-c", "sigterm"])
+def test_resume_after_a_stop_finishes_only_the_unfinished(tmp_path: Path, stop: str) -> None:
+    """Stopped by Ctrl-C (SIGINT to the terminal's whole group) or by SIGTERM to the npprl
+    process alone (``kill PID``, a scheduler): the sweep inside the namespaces stops as it
+    does at Ctrl-C, nothing of it is left running, and ``--resume`` trains only the rest."""
     out = tmp_path / "sweep"
+    namespace = None
     log = (tmp_path / "first.log").open("w")
     proc = subprocess.Popen(
         _sweep(out), env=ENV, start_new_session=True, stdout=log, stderr=subprocess.STDOUT
@@ -81,7 +108,11 @@ def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> Non
                 and (out / "runs" / n / "checkpoints" / "last.pt").is_file()
             ]
             if done and running:
-                os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C at a terminal
+                namespace = _pid_namespace(proc.pid)
+                if stop == "ctrl-c":
+                    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C at a terminal
+                else:
+                    os.kill(proc.pid, signal.SIGTERM)  # this process only
                 break
         proc.wait(timeout=180)
     finally:
@@ -89,7 +120,11 @@ def test_resume_after_ctrl_c_finishes_only_the_unfinished(tmp_path: Path) -> Non
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(timeout=60)
         log.close()
-    assert proc.returncode != 0, (tmp_path / "first.log").read_text()[-2000:]
+    first_log = (tmp_path / "first.log").read_text()
+    assert proc.returncode == 1, first_log[-2000:]  # stopped, not killed
+    assert "continue with --resume" in first_log, first_log[-2000:]
+    assert namespace is not None
+    assert _processes_in(namespace) == []  # the kernel ended the sweep's every process
     finished = {n for n in attempts(out) if (out / "runs" / n / "eval.json").is_file()}
     assert finished and len(finished) < 3, finished
     stamps = {n: (out / "runs" / n / "eval.json").stat().st_mtime_ns for n in finished}

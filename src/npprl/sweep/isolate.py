@@ -18,10 +18,13 @@ from __future__ import annotations
 import fcntl
 import os
 import shutil
+import signal
 import socket
 import struct
 import subprocess
 import sys
+from pathlib import Path
+from types import FrameType
 
 UNSHARE = ("-r", "-n", "-p", "-f", "--mount-proc", "--kill-child")
 """A user namespace (no privileges needed), a network namespace, a PID namespace whose first
@@ -60,6 +63,55 @@ def command(cmd: list[str]) -> list[str] | None:
     if probe.returncode != 0:
         return None
     return [*wrap, *cmd]
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+"""Signals that stop a command run by ``run``: passed on to it as SIGINT, its Ctrl-C."""
+
+
+def namespace_init(pid: int) -> int | None:
+    """The command ``unshare`` (process ``pid``) forked: the first process of its PID
+    namespace, as this namespace numbers it; None if there is none (yet, or any more)."""
+    try:
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return None
+    return int(children[0]) if children else None
+
+
+def run(cmd: list[str], env: dict[str, str], wrapped: bool) -> int:
+    """Run ``cmd`` (``wrapped``: by ``command``) to its end and return its exit status.
+
+    Ctrl-C at a terminal reaches every process of its group, the command's included: the
+    command starts with SIGINT ignored, and so do the processes it starts (Ray's servers,
+    which must outlive a Ctrl-C), until it sets a handler of its own (Ray Tune does, to stop
+    a sweep cleanly). SIGTERM or SIGHUP sent to this process alone (``kill PID``, a
+    scheduler stopping a job, a closed terminal) would leave the command running: they reach
+    it as SIGINT, so it stops as at Ctrl-C (a sweep saves what it had; ``--resume`` goes on).
+    ``unshare`` blocks both signals, so a wrapped command is signalled directly; if it
+    cannot be found, ``unshare`` is killed and ``--kill-child`` ends the namespace.
+    """
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, *STOP_SIGNALS)}
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # before the command starts: it inherits this
+    proc = subprocess.Popen(cmd, env=env)
+
+    def forward(signum: int, frame: FrameType | None) -> None:
+        target = namespace_init(proc.pid) if wrapped else proc.pid
+        try:
+            if target is None:
+                proc.kill()
+            else:
+                os.kill(target, signal.SIGINT)
+        except ProcessLookupError:
+            pass  # it has just ended
+
+    for s in STOP_SIGNALS:
+        signal.signal(s, forward)
+    try:
+        return proc.wait()
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, signal.SIG_DFL if h is None else h)
 
 
 def main(argv: list[str]) -> int:

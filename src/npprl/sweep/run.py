@@ -108,9 +108,11 @@ def run_sweep(
     address: str | None,
     checkpoint_every_s: float = 300.0,
     max_failures: int = 3,
+    threads: int = 1,
 ) -> dict[str, Any]:
-    """Run every unfinished trial of ``plan`` (saved in ``root``) on Ray Tune; the trials'
-    states at the end."""
+    """Run every unfinished trial of ``plan`` (saved in ``root``) on Ray Tune, each with
+    ``threads`` torch threads (the plan's CPUs per trial are what Ray reserves for it); the
+    trials' states at the end."""
     import ray
     from ray import tune
 
@@ -137,7 +139,7 @@ def run_sweep(
         space = {
             "root": str(root),
             "trial": tune.grid_search(todo),
-            "threads": plan.cpus_per_trial,
+            "threads": threads,
             "checkpoint_every_s": checkpoint_every_s,
         }
         tuner = tune.Tuner(
