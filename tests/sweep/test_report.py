@@ -64,6 +64,10 @@ def test_report_ranks_with_intervals_and_names_the_unfinished(tmp_path: Path) ->
         assert lo <= stats["iqm"][variant] <= hi
     assert stats["improvement"]["her-future > her-off"]["point"] == pytest.approx(1.0)
     assert stats["improvement"]["her-off > her-future"]["point"] == pytest.approx(0.0)
+    assert stats["by_task"]["her-future"]["test"]["iqm"] == stats["iqm"]["her-future"]
+    assert stats["by_task"]["her-off"]["test"]["runs"] == 4
+    by_task = stats["improvement_by_task"]["her-future > her-off"]["test"]
+    assert by_task["point"] == pytest.approx(1.0)  # one task: the same as over all tasks
     profile = stats["profiles"]["her-off"]
     assert profile[0] == 1.0 and all(a >= b for a, b in itertools.pairwise(profile))
     text = (tmp_path / "report.md").read_text()
@@ -71,6 +75,8 @@ def test_report_ranks_with_intervals_and_names_the_unfinished(tmp_path: Path) ->
     assert "Fewer than 5 runs in her-off:" in text
     assert "| her-future | 5 | 95%" in text
     assert "| her-off | 3 | 10% |" in text  # per-seed row
+    assert "| test | 95% [" in text  # per-task IQM
+    assert "| test | 1.00 [1.00, 1.00] |" in text  # per-task P(her-future > her-off)
     html = (tmp_path / "report.html").read_text()
     assert html.count("data:image/png;base64,") == 3 and "<table>" in html
     for figure in ("aggregates", "profiles", "curves"):

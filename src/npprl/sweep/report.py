@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from npprl.agents.presets import TrainPreset
 from npprl.agents.presets import get as get_preset
-from npprl.evaluation.stats import estimates
+from npprl.evaluation.stats import estimates, iqm_by_task
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
 from npprl.sweep.plan import SweepPlan, Trial, finished, load_plan
@@ -266,15 +266,16 @@ def statistics(
     profiles = {v: profile(m) for v, m in matrices.items()}
     _, profile_cis = estimates(matrices, profile, reps, seed)
     improvement: dict[str, Any] = {}
+    by_task_improvement: dict[str, Any] = {}
     for a, b in itertools.permutations(matrices, 2):
-        est, ci = estimates(
-            {f"{a} > {b}": (matrices[a], matrices[b])},
-            metrics.probability_of_improvement,
-            reps,
-            seed,
-        )
         key = f"{a} > {b}"
-        improvement[key] = {"point": float(est[key]), "ci": [float(x) for x in ci[key].ravel()]}
+        pairs = {"all": (matrices[a], matrices[b])} | {
+            t: (matrices[a][:, [j]], matrices[b][:, [j]]) for j, t in enumerate(tasks)
+        }
+        est, ci = estimates(pairs, metrics.probability_of_improvement, reps, seed)
+        found = {t: {"point": float(est[t]), "ci": [float(x) for x in ci[t].ravel()]} for t in est}
+        improvement[key] = found.pop("all")
+        by_task_improvement[key] = found
     return {
         "tasks": tasks,
         "runs": {v: len(m) for v, m in matrices.items()},
@@ -286,6 +287,8 @@ def statistics(
         "profiles": {v: p.tolist() for v, p in profiles.items()},
         "profile_cis": {v: c.tolist() for v, c in profile_cis.items()},
         "improvement": improvement,
+        "by_task": {v: iqm_by_task(m, tasks, reps, seed) for v, m in matrices.items()},
+        "improvement_by_task": by_task_improvement,
     }
 
 
@@ -405,12 +408,34 @@ def markdown(
             for key, value in stats["improvement"].items():
                 lo, hi = value["ci"]
                 lines.append(f"| {key} | {value['point']:.2f} | [{lo:.2f}, {hi:.2f}] |")
+    if stats:
+        variants = list(stats["iqm"])
+        lines += ["", "## Per task: IQM [95% interval] over runs", ""]
+        lines += ["| task | " + " | ".join(variants) + " |", "|---" * (len(variants) + 1) + "|"]
+        for t in tasks:
+            cells = []
+            for v in variants:
+                cell = stats["by_task"][v][t]
+                lo, hi = cell["iqm_ci"]
+                cells.append(f"{_pct(cell['iqm'])} [{_pct(lo)}–{_pct(hi)}]")
+            lines.append(f"| {t} | " + " | ".join(cells) + " |")
+        pairs = [f"{a} > {b}" for a, b in itertools.combinations(variants, 2)]
+        if pairs:
+            lines += ["", "## Per task: probability of improvement P(X > Y) [95% interval]", ""]
+            lines += ["| task | " + " | ".join(pairs) + " |", "|---" * (len(pairs) + 1) + "|"]
+            for t in tasks:
+                cells = []
+                for key in pairs:
+                    cell = stats["improvement_by_task"][key][t]
+                    lo, hi = cell["ci"]
+                    cells.append(f"{cell['point']:.2f} [{lo:.2f}, {hi:.2f}]")
+                lines.append(f"| {t} | " + " | ".join(cells) + " |")
     lines += ["", "## Per seed", ""]
     lines += ["| variant | seed | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 2) + "|"]
     for v, per_seed in scores.items():
         for seed in sorted(per_seed):
-            cells = " | ".join(_pct(per_seed[seed].get(t, math.nan)) for t in tasks)
-            lines.append(f"| {v} | {seed} | {cells} |")
+            row = " | ".join(_pct(per_seed[seed].get(t, math.nan)) for t in tasks)
+            lines.append(f"| {v} | {seed} | {row} |")
     for path in figures:
         lines += ["", f"![{path.stem}]({path.relative_to(out)})"]
     return "\n".join(lines) + "\n"
