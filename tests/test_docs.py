@@ -21,3 +21,28 @@ def test_every_relative_link_resolves_inside_the_repository() -> None:
             assert path.exists(), f"{page.name}: {target} does not exist"
             checked += 1
     assert checked >= 10  # the pattern still finds the docs' links
+
+
+def test_the_her_future_score_record_holds_the_ten_seed_table() -> None:
+    """docs/records/her-future-0.4.json (the record sweep-report pools in place of run folders
+    that are gone) has the scores docs/results.md's runs-0.4 table shows, cell for cell."""
+    import json
+
+    record = json.loads((ROOT / "docs" / "records" / "her-future-0.4.json").read_text())
+    scores = record["scores"]["her-future"]
+    text = (ROOT / "docs" / "results.md").read_text()
+    block = text[text.index("<!-- begin:runs-0.4 -->") : text.index("<!-- end:runs-0.4 -->")]
+    rows = [
+        [c.strip() for c in r.strip("|").split("|")] for r in block.splitlines() if r[:2] == "| "
+    ]
+    seeds = [re.search(r"seed (\d+)", h).group(1) for h in rows[0][3:]]  # type: ignore[union-attr]
+    compared = 0
+    for cells in rows:
+        if cells[0] in record["suites"] and len(cells) == len(rows[0]):  # not the IQM table
+            for seed, cell in zip(seeds, cells[3:], strict=True):
+                assert scores[seed][cells[0]] == int(cell.split("%")[0]) / 100, (seed, cells[0])
+                compared += 1
+        elif (m := re.fullmatch(r"\**seed (\d+)( \(shipped\))?\**", cells[0])) and len(cells) == 4:
+            assert scores[m.group(1)]["test"] == int(cells[3].split("%")[0]) / 100, m.group(1)
+            compared += 1
+    assert compared == 10 * 8 and len(scores) == 10

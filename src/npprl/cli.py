@@ -636,9 +636,10 @@ def main(argv: list[str] | None = None) -> int:
         "more",
         type=Path,
         nargs="*",
-        help="more sweep folders of the same preset, or npprl train run folders (each counts "
-        "as a seed of the variant its preset matches), pooled into the report (other seeds "
-        "or variants; a variant and seed in two folders is refused)",
+        help="more sweep folders of the same preset, npprl train run folders (each counts "
+        "as a seed of the variant its preset matches), or score records (another report's "
+        "report.json, also when its run folders are gone), pooled into the report (other "
+        "seeds or variants; a variant and seed in two of them is refused)",
     )
     wr.add_argument("--suites", nargs="*", default=[], help="evaluation suites to add as tasks")
     wr.add_argument("--episodes", type=_positive, default=100, help="episodes per suite")

@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import itertools
 import json
+import shutil
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -152,6 +155,57 @@ def test_train_runs_pool_as_seeds_of_the_variant_they_match(tmp_path: Path) -> N
         write_report(sweep, [], 10, reps=100, more=[again])
     with pytest.raises(FileNotFoundError, match=r"no sweep\.json"):
         write_report(extra[0], [], 10, reps=100, more=[sweep])
+
+
+@pytest.mark.timeout(120)
+def test_a_report_json_pools_as_a_score_record_when_its_runs_are_gone(tmp_path: Path) -> None:
+    """report.json is a score record: pooled after its run folders are deleted it gives the
+    report the folders gave; one trained with another preset, tested otherwise, run on other
+    suite episodes, missing a task or counted twice is refused, naming why."""
+    first, second = tmp_path / "a", tmp_path / "b"
+    _sweep(first, seeds=(0, 1, 2))
+    _sweep(second, seeds=(3, 4))
+    folders = write_report(second, [], 10, reps=300, more=[first])
+    write_report(first, [], 10, reps=300)
+    shutil.rmtree(first / "runs")
+    record = first / "report.json"
+    from_record = write_report(second, [], 10, reps=300, more=[record])
+    for key in ("scores", "curves", "variants", "presets", "statistics"):
+        assert from_record[key] == folders[key], key
+    assert from_record["statistics"]["runs"] == {"her-future": 5, "her-off": 4}
+    assert from_record["curves"]["her-off"]["1"] == {
+        str(t): POOR[1] * t / 1000 for t in (250, 500, 750, 1000)
+    }
+    with pytest.raises(ValueError, match=r"her-future seed 3 is in both .*b and .*b"):
+        write_report(second, [], 10, reps=100, more=[second / "report.json"])
+
+    def altered(name: str, change: Callable[[dict[str, Any]], None]) -> Path:
+        data = json.loads(record.read_text())
+        change(data)
+        path = tmp_path / name
+        path.write_text(json.dumps(data))
+        return path
+
+    def other_preset(data: dict[str, Any]) -> None:
+        data["presets"]["her-off"]["batch_size"] = 17
+
+    with pytest.raises(ValueError, match=r"'her-off' was trained .*batch_size \(record 17"):
+        write_report(second, [], 10, reps=100, more=[altered("p.json", other_preset)])
+    with pytest.raises(ValueError, match="tested on 30 episodes, the sweeps on 10"):
+        write_report(
+            second, [], 10, reps=100, more=[altered("t.json", lambda d: d.update(test_episodes=30))]
+        )
+    with pytest.raises(ValueError, match="not a score record"):
+        write_report(second, [], 10, reps=100, more=[altered("s.json", lambda d: d.pop("schema"))])
+    # a suite the record's runs did not play, or played on other episodes
+    empty = tmp_path / "empty"
+    plans.save_plan(
+        empty, plans.SweepPlan("fast", (9,), {"her-future": {"her": "future"}}, 10, 1), ["npprl"]
+    )
+    with pytest.raises(ValueError, match=r"her-future-seed0 has no score for paper-heatup"):
+        write_report(empty, ["paper-heatup"], 10, reps=100, more=[record])
+    with pytest.raises(ValueError, match=r"ran 10 episodes from seed 20000000, this report 50"):
+        write_report(empty, ["paper-heatup"], 50, reps=100, more=[record])
 
 
 def test_suite_results_of_make_evaluate_are_reused_only_when_alike(

@@ -63,7 +63,7 @@ class SweepPlan:
             "version": PLAN_VERSION,
             "preset": self.preset,
             "seeds": list(self.seeds),
-            "variants": {k: _jsonable(v) for k, v in self.variants.items()},
+            "variants": {k: jsonable(v) for k, v in self.variants.items()},
             "test_episodes": self.test_episodes,
             "cpus_per_trial": self.cpus_per_trial,
             "trials": [
@@ -104,7 +104,7 @@ class SweepPlan:
                 raise ValueError(f"variant {name}: {exc}") from None
 
 
-def _jsonable(changes: dict[str, Any]) -> dict[str, Any]:
+def jsonable(changes: dict[str, Any]) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in changes.items()}
 
 

@@ -11,7 +11,10 @@ and a variant named in two folders must change the same preset fields in both. A
 seed) in two folders is refused: it would count twice. A run folder of ``npprl train`` can be
 pooled too (after the first sweep folder): it counts as a seed of the variant whose preset it
 was trained with, field for field, and is refused if it matches none or was tested on other
-episodes.
+episodes. A score record can be pooled too: the report.json another report wrote (or one
+kept in docs/ when its run folders are gone), its seeds counted with their recorded scores
+and validation curves; its variants' presets, field for field, and its test and suite
+protocol must be the report's.
 
 The tasks: each run's own test (``eval.json``, 100 unseen paper-heatup episodes by default)
 and, with ``--suites``, the evaluation suites run by each run's actor (``--episodes`` each,
@@ -41,19 +44,35 @@ from npprl.agents.presets import get as get_preset
 from npprl.evaluation.stats import estimates, iqm_by_task
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
-from npprl.sweep.plan import SweepPlan, Trial, finished, load_plan
+from npprl.sweep.plan import SweepPlan, Trial, finished, jsonable, load_plan
 
 TEST_TASK = "test"
+RECORD_SCHEMA = "npprl.sweep-scores/1"
+"""report.json's schema: what a report found, enough to pool it into another report."""
+
+
+@dataclass(frozen=True)
+class Recorded:
+    """A trial's results as a score record holds them (no run folder needed)."""
+
+    scores: dict[str, float]
+    """task -> success rate"""
+    curve: dict[int, float]
+    """validation timesteps -> success rate (empty if not recorded)"""
+    episodes: int
+    """episodes per suite"""
+    evaluation_seed: int
 
 
 @dataclass(frozen=True)
 class Entry:
-    """One trial and the folder it comes from: a sweep folder, or (``standalone``) the run
-    folder of an ``npprl train`` run counted as that trial."""
+    """One trial and where it comes from: a sweep folder, (``standalone``) the run folder of
+    an ``npprl train`` run counted as that trial, or (``recorded``) a score record."""
 
     root: Path
     trial: Trial
     standalone: bool = False
+    recorded: Recorded | None = None
 
     @property
     def run(self) -> Path:
@@ -61,6 +80,8 @@ class Entry:
 
     @property
     def finished(self) -> bool:
+        if self.recorded is not None:
+            return True
         if self.standalone:
             return (self.root / "eval.json").is_file()
         return finished(self.root, self.trial)
@@ -74,6 +95,7 @@ class Pool:
     preset: str
     variants: dict[str, dict[str, Any]]
     entries: tuple[Entry, ...]
+    test_episodes: int
 
     @property
     def seeds(self) -> list[int]:
@@ -92,6 +114,8 @@ def pool(roots: Sequence[Path]) -> Pool:
     where: dict[tuple[str, int], Path] = {}
     plans: list[tuple[Path, SweepPlan]] = []
     for root in roots:
+        if _is_record(root):
+            continue
         if (root / "sweep.json").is_file() or not (root / "config.toml").is_file():
             plans.append((root, load_plan(root)))
     first = plans[0][1]
@@ -124,12 +148,73 @@ def pool(roots: Sequence[Path]) -> Pool:
         entries.append(entry)
 
     for root in roots:
-        if root in swept:
+        if _is_record(root):
+            for entry in _record_entries(root, first, variants):
+                add(entry)
+        elif root in swept:
             for trial in load_plan(root).trials:
                 add(Entry(root, trial))
         else:
             add(Entry(root, _trial_of_run(root, first, variants), standalone=True))
-    return Pool(tuple(roots), first.preset, variants, tuple(entries))
+    return Pool(tuple(roots), first.preset, variants, tuple(entries), first.test_episodes)
+
+
+def _is_record(path: Path) -> bool:
+    return path.suffix == ".json" and not path.is_dir()
+
+
+def _record_entries(
+    path: Path, plan: SweepPlan, variants: dict[str, dict[str, Any]]
+) -> list[Entry]:
+    """The trials of a score record, checked against the pooled sweeps: the same preset for
+    each variant (field for field), the same test episodes; its variants join ``variants``."""
+    data = read_json_object(path)
+    if data is None:
+        raise FileNotFoundError(f"{path}: no such score record")
+    if data.get("schema") != RECORD_SCHEMA:
+        raise ValueError(
+            f"{path}: schema {data.get('schema')!r}, not a score record ({RECORD_SCHEMA!r}, "
+            "the report.json of npprl sweep-report)"
+        )
+    if data.get("test_episodes") != plan.test_episodes:
+        raise ValueError(
+            f"{path}: tested on {data.get('test_episodes')} episodes, the sweeps on "
+            f"{plan.test_episodes}; only results tested alike can be pooled"
+        )
+    entries: list[Entry] = []
+    try:
+        for name, listed in data["variants"].items():
+            changes = {k: tuple(v) if isinstance(v, list) else v for k, v in listed.items()}
+            wanted = get_preset(plan.preset).replace(**changes)
+            recorded = TrainPreset.from_dict(data["presets"][name])
+            if recorded != wanted:
+                a, b = recorded.to_dict(), wanted.to_dict()
+                differ = [f"{k} (record {a[k]!r}, now {b[k]!r})" for k in b if a[k] != b[k]]
+                raise ValueError(
+                    f"{path}: variant {name!r} was trained with another preset than "
+                    f"{plan.preset!r} with {listed} gives now: {', '.join(differ[:4])}"
+                )
+            if variants.setdefault(name, changes) != changes:
+                raise ValueError(
+                    f"{path}: variant {name!r} changes {changes}, elsewhere {variants[name]}"
+                )
+            curves = data.get("curves", {}).get(name, {})
+            for seed_text, scores in data["scores"].get(name, {}).items():
+                seed = int(seed_text)
+                curve = {int(t): float(x) for t, x in curves.get(seed_text, {}).items()}
+                result = Recorded(
+                    {t: float(x) for t, x in scores.items()},
+                    curve,
+                    int(data["episodes"]),
+                    int(data["evaluation_seed"]),
+                )
+                trial = Trial(f"{name}-seed{seed}", name, seed, changes)
+                entries.append(Entry(path, trial, recorded=result))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(
+            f"{path}: not a complete score record ({exc!r} is missing or wrong)"
+        ) from None
+    return entries
 
 
 def _trial_of_run(run: Path, plan: SweepPlan, variants: dict[str, dict[str, Any]]) -> Trial:
@@ -177,6 +262,11 @@ def task_scores(
     for entry in sweep.entries:
         if not entry.finished:
             continue
+        if entry.recorded is not None:
+            out.setdefault(entry.trial.variant, {})[entry.trial.seed] = _recorded_scores(
+                entry, suites, episodes
+            )
+            continue
         run = entry.run
         data = read_json_object(run / "eval.json") or {}
         scores = {TEST_TASK: float(data["test"]["success_rate"])}
@@ -191,6 +281,38 @@ def task_scores(
             scores[suite] = float(result["metrics"]["success_rate"])
         out.setdefault(entry.trial.variant, {})[entry.trial.seed] = scores
     return out
+
+
+def _recorded_scores(entry: Entry, suites: list[str], episodes: int) -> dict[str, float]:
+    """A recorded trial's scores on the report's tasks; an error if its suites ran another
+    protocol or a task is not in the record."""
+    rec = entry.recorded
+    assert rec is not None
+    if suites and (rec.episodes, rec.evaluation_seed) != (episodes, EVALUATION_SEED):
+        raise ValueError(
+            f"{entry.root}: its suites ran {rec.episodes} episodes from seed "
+            f"{rec.evaluation_seed}, this report {episodes} from {EVALUATION_SEED}"
+        )
+    tasks = [TEST_TASK, *suites]
+    missing = [t for t in tasks if t not in rec.scores]
+    if missing:
+        raise ValueError(
+            f"{entry.root}: {entry.trial.name} has no score for {', '.join(missing)}; "
+            f"it has {', '.join(rec.scores)}"
+        )
+    return {t: rec.scores[t] for t in tasks}
+
+
+def _curve(entry: Entry) -> dict[int, float]:
+    """Validation success by timesteps: recorded, or the run's validation.csv (empty if
+    neither)."""
+    if entry.recorded is not None:
+        return entry.recorded.curve
+    path = entry.run / "validation.csv"
+    if not path.is_file():
+        return {}
+    with path.open() as fh:
+        return {int(r["timesteps"]): float(r["success_rate"]) for r in csv.DictReader(fh)}
 
 
 def _evaluated(run: Path, suite: str, episodes: int) -> dict[str, Any] | None:
@@ -223,15 +345,11 @@ def curves(sweep: Pool) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
     finished run of the variant has."""
     out: dict[str, tuple[NDArray[np.float64], NDArray[Any]]] = {}
     for variant in sweep.variants:
-        series: list[dict[int, float]] = []
-        for entry in sweep.entries:
-            path = entry.run / "validation.csv"
-            if entry.trial.variant != variant or not entry.finished or not path.is_file():
-                continue
-            with path.open() as fh:
-                series.append(
-                    {int(r["timesteps"]): float(r["success_rate"]) for r in csv.DictReader(fh)}
-                )
+        series = [
+            curve
+            for entry in sweep.entries
+            if entry.trial.variant == variant and entry.finished and (curve := _curve(entry))
+        ]
         if not series:
             continue
         common = sorted(set.intersection(*(set(s) for s in series)))
@@ -459,9 +577,25 @@ def write_report(
     text = markdown(root, sweep, scores, stats, figures)
     write_text_atomically(root / "report.md", text)
     write_text_atomically(root / "report.html", _html(text, root))
+    recorded_curves: dict[str, dict[str, dict[str, float]]] = {}
+    for e in sweep.entries:
+        if e.trial.seed in scores.get(e.trial.variant, {}):
+            curve = {str(t): x for t, x in _curve(e).items()}
+            recorded_curves.setdefault(e.trial.variant, {})[str(e.trial.seed)] = curve
     data: dict[str, Any] = {
+        "schema": RECORD_SCHEMA,
         "sweeps": [str(r) for r in sweep.roots],
+        "preset": sweep.preset,
+        "variants": {v: jsonable(c) for v, c in sweep.variants.items()},
+        "presets": {
+            v: get_preset(sweep.preset).replace(**c).to_dict() for v, c in sweep.variants.items()
+        },
+        "test_episodes": sweep.test_episodes,
+        "suites": suites,
+        "episodes": episodes,
+        "evaluation_seed": EVALUATION_SEED,
         "scores": {v: {str(k): s for k, s in d.items()} for v, d in scores.items()},
+        "curves": recorded_curves,
         "statistics": stats,
     }
     write_text_atomically(root / "report.json", json.dumps(data, indent=1) + "\n")
