@@ -79,7 +79,19 @@ def namespace_init(pid: int) -> int | None:
     return int(children[0]) if children else None
 
 
-def run(cmd: list[str], env: dict[str, str], wrapped: bool) -> int:
+def catches(pid: int, signum: int) -> bool | None:
+    """Whether process ``pid`` has a handler of its own for ``signum`` (its ``SigCgt`` in
+    /proc); None where that cannot be read (no such process, no /proc)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (signum - 1) & 1)
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def run(cmd: list[str], env: dict[str, str], wrapped: bool, poll_s: float = 0.25) -> int:
     """Run ``cmd`` (``wrapped``: by ``command``) to its end and return its exit status.
 
     Ctrl-C at a terminal reaches every process of its group, the command's included: the
@@ -88,27 +100,50 @@ def run(cmd: list[str], env: dict[str, str], wrapped: bool) -> int:
     a sweep cleanly). SIGTERM or SIGHUP sent to this process alone (``kill PID``, a
     scheduler stopping a job, a closed terminal) would leave the command running: they reach
     it as SIGINT, so it stops as at Ctrl-C (a sweep saves what it had; ``--resume`` goes on).
-    ``unshare`` blocks both signals, so a wrapped command is signalled directly; if it
-    cannot be found, ``unshare`` is killed and ``--kill-child`` ends the namespace.
+    A stop that comes while the command still ignores SIGINT (its first seconds, before Tune
+    is up) is held and passed on as soon as it has a handler; a second stop while one is
+    held kills it (wrapped: the whole namespace). ``unshare`` blocks both signals, so a
+    wrapped command is signalled directly; if it cannot be found, ``unshare`` is killed and
+    ``--kill-child`` ends the namespace.
     """
     previous = {s: signal.getsignal(s) for s in (signal.SIGINT, *STOP_SIGNALS)}
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # before the command starts: it inherits this
     proc = subprocess.Popen(cmd, env=env)
+    held = False
 
-    def forward(signum: int, frame: FrameType | None) -> None:
-        target = namespace_init(proc.pid) if wrapped else proc.pid
+    def target() -> int | None:
+        return namespace_init(proc.pid) if wrapped else proc.pid
+
+    def interrupt() -> bool:
+        """SIGINT to the command if it would act on it; False if it still ignores it."""
+        pid = target()
         try:
-            if target is None:
+            if pid is None:
                 proc.kill()
+            elif catches(pid, signal.SIGINT) is False:
+                return False
             else:
-                os.kill(target, signal.SIGINT)
+                os.kill(pid, signal.SIGINT)
         except ProcessLookupError:
             pass  # it has just ended
+        return True
+
+    def forward(signum: int, frame: FrameType | None) -> None:
+        nonlocal held
+        if held:
+            proc.kill()
+        else:
+            held = not interrupt()
 
     for s in STOP_SIGNALS:
         signal.signal(s, forward)
     try:
-        return proc.wait()
+        while True:
+            try:
+                return proc.wait(timeout=poll_s)
+            except subprocess.TimeoutExpired:
+                if held:
+                    held = not interrupt()
     finally:
         for s, h in previous.items():
             signal.signal(s, signal.SIG_DFL if h is None else h)
