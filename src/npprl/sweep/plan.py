@@ -76,11 +76,7 @@ class SweepPlan:
     def from_dict(cls, data: dict[str, Any]) -> SweepPlan:
         if data.get("version") != PLAN_VERSION:
             raise ValueError(f"sweep.json version {data.get('version')!r}: need {PLAN_VERSION}")
-        hints = get_type_hints(TrainPreset)
-        variants = {
-            name: {k: tuple(v) if get_origin(hints[k]) is tuple else v for k, v in ch.items()}
-            for name, ch in data["variants"].items()
-        }
+        variants = {name: from_json(ch) for name, ch in data["variants"].items()}
         plan = cls(
             str(data["preset"]),
             tuple(int(s) for s in data["seeds"]),
@@ -106,6 +102,13 @@ class SweepPlan:
 
 def jsonable(changes: dict[str, Any]) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in changes.items()}
+
+
+def from_json(changes: dict[str, Any]) -> dict[str, Any]:
+    """``jsonable`` undone: preset fields typed as tuples back to tuples (KeyError for a
+    field the preset does not have)."""
+    hints = get_type_hints(TrainPreset)
+    return {k: tuple(v) if get_origin(hints[k]) is tuple else v for k, v in changes.items()}
 
 
 # ------------------------------------------------------------------------ parsing flags

@@ -31,7 +31,7 @@ import itertools
 import json
 import math
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,7 +44,7 @@ from npprl.agents.presets import get as get_preset
 from npprl.evaluation.stats import estimates, iqm_by_task
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
-from npprl.sweep.plan import SweepPlan, Trial, finished, jsonable, load_plan
+from npprl.sweep.plan import SweepPlan, Trial, finished, from_json, jsonable, load_plan
 
 TEST_TASK = "test"
 RECORD_SCHEMA = "npprl.sweep-scores/1"
@@ -184,7 +184,7 @@ def _record_entries(
     entries: list[Entry] = []
     try:
         for name, listed in data["variants"].items():
-            changes = {k: tuple(v) if isinstance(v, list) else v for k, v in listed.items()}
+            changes = from_json(listed)
             wanted = get_preset(plan.preset).replace(**changes)
             recorded = TrainPreset.from_dict(data["presets"][name])
             if recorded != wanted:
@@ -340,16 +340,24 @@ def _evaluated(run: Path, suite: str, episodes: int) -> dict[str, Any] | None:
     return result if same else None
 
 
-def curves(sweep: Pool) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
+def seed_curves(sweep: Pool) -> dict[str, dict[int, dict[int, float]]]:
+    """variant -> seed -> validation success by timesteps, for the finished trials (read
+    once: the figures and report.json both use them; empty where none was kept)."""
+    out: dict[str, dict[int, dict[int, float]]] = {}
+    for entry in sweep.entries:
+        if entry.finished:
+            out.setdefault(entry.trial.variant, {})[entry.trial.seed] = _curve(entry)
+    return {v: out[v] for v in sweep.variants if v in out}
+
+
+def curves(
+    per_seed: dict[str, dict[int, dict[int, float]]],
+) -> dict[str, tuple[NDArray[np.float64], NDArray[Any]]]:
     """variant -> (validation timesteps, success (runs, points)), on the timesteps every
-    finished run of the variant has."""
+    run of the variant with a curve has."""
     out: dict[str, tuple[NDArray[np.float64], NDArray[Any]]] = {}
-    for variant in sweep.variants:
-        series = [
-            curve
-            for entry in sweep.entries
-            if entry.trial.variant == variant and entry.finished and (curve := _curve(entry))
-        ]
+    for variant, by_seed in per_seed.items():
+        series = [curve for curve in by_seed.values() if curve]
         if not series:
             continue
         common = sorted(set.intersection(*(set(s) for s in series)))
@@ -528,26 +536,22 @@ def markdown(
                 lines.append(f"| {key} | {value['point']:.2f} | [{lo:.2f}, {hi:.2f}] |")
     if stats:
         variants = list(stats["iqm"])
-        lines += ["", "## Per task: IQM [95% interval] over runs", ""]
-        lines += ["| task | " + " | ".join(variants) + " |", "|---" * (len(variants) + 1) + "|"]
-        for t in tasks:
-            cells = []
-            for v in variants:
-                cell = stats["by_task"][v][t]
-                lo, hi = cell["iqm_ci"]
-                cells.append(f"{_pct(cell['iqm'])} [{_pct(lo)}–{_pct(hi)}]")
-            lines.append(f"| {t} | " + " | ".join(cells) + " |")
+
+        def iqm(v: str, t: str) -> str:
+            cell = stats["by_task"][v][t]
+            lo, hi = cell["iqm_ci"]
+            return f"{_pct(cell['iqm'])} [{_pct(lo)}–{_pct(hi)}]"
+
+        def improvement(key: str, t: str) -> str:
+            cell = stats["improvement_by_task"][key][t]
+            lo, hi = cell["ci"]
+            return f"{cell['point']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+        lines += _task_table("Per task: IQM [95% interval] over runs", variants, tasks, iqm)
         pairs = [f"{a} > {b}" for a, b in itertools.combinations(variants, 2)]
         if pairs:
-            lines += ["", "## Per task: probability of improvement P(X > Y) [95% interval]", ""]
-            lines += ["| task | " + " | ".join(pairs) + " |", "|---" * (len(pairs) + 1) + "|"]
-            for t in tasks:
-                cells = []
-                for key in pairs:
-                    cell = stats["improvement_by_task"][key][t]
-                    lo, hi = cell["ci"]
-                    cells.append(f"{cell['point']:.2f} [{lo:.2f}, {hi:.2f}]")
-                lines.append(f"| {t} | " + " | ".join(cells) + " |")
+            title = "Per task: probability of improvement P(X > Y) [95% interval]"
+            lines += _task_table(title, pairs, tasks, improvement)
     lines += ["", "## Per seed", ""]
     lines += ["| variant | seed | " + " | ".join(tasks) + " |", "|---" * (len(tasks) + 2) + "|"]
     for v, per_seed in scores.items():
@@ -557,6 +561,15 @@ def markdown(
     for path in figures:
         lines += ["", f"![{path.stem}]({path.relative_to(out)})"]
     return "\n".join(lines) + "\n"
+
+
+def _task_table(
+    title: str, columns: list[str], tasks: list[str], cell: Callable[[str, str], str]
+) -> list[str]:
+    """A markdown section: one row per task, one ``cell(column, task)`` per column."""
+    lines = ["", f"## {title}", "", "| task | " + " | ".join(columns) + " |"]
+    lines.append("|---" * (len(columns) + 1) + "|")
+    return lines + [f"| {t} | " + " | ".join(cell(c, t) for c in columns) + " |" for t in tasks]
 
 
 def write_report(
@@ -571,17 +584,13 @@ def write_report(
     sweep = pool([root, *more])
     scores = task_scores(sweep, suites, episodes)
     tasks = [TEST_TASK, *suites]
-    curve_data = curves(sweep)
+    per_seed = seed_curves(sweep)
+    curve_data = curves(per_seed)
     stats = statistics(scores, tasks, reps) if scores else None
     figures = _figures(stats, curve_data, root / "figures", reps) if stats else []
     text = markdown(root, sweep, scores, stats, figures)
     write_text_atomically(root / "report.md", text)
     write_text_atomically(root / "report.html", _html(text, root))
-    recorded_curves: dict[str, dict[str, dict[str, float]]] = {}
-    for e in sweep.entries:
-        if e.trial.seed in scores.get(e.trial.variant, {}):
-            curve = {str(t): x for t, x in _curve(e).items()}
-            recorded_curves.setdefault(e.trial.variant, {})[str(e.trial.seed)] = curve
     data: dict[str, Any] = {
         "schema": RECORD_SCHEMA,
         "sweeps": [str(r) for r in sweep.roots],
@@ -595,7 +604,10 @@ def write_report(
         "episodes": episodes,
         "evaluation_seed": EVALUATION_SEED,
         "scores": {v: {str(k): s for k, s in d.items()} for v, d in scores.items()},
-        "curves": recorded_curves,
+        "curves": {
+            v: {str(seed): {str(t): x for t, x in c.items()} for seed, c in d.items()}
+            for v, d in per_seed.items()
+        },
         "statistics": stats,
     }
     write_text_atomically(root / "report.json", json.dumps(data, indent=1) + "\n")
