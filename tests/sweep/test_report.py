@@ -195,6 +195,12 @@ def test_a_report_json_pools_as_a_score_record_when_its_runs_are_gone(tmp_path: 
         write_report(
             second, [], 10, reps=100, more=[altered("t.json", lambda d: d.update(test_episodes=30))]
         )
+
+    def bad_score(data: dict[str, Any]) -> None:
+        data["scores"]["her-off"]["0"]["test"] = "high"
+
+    with pytest.raises(ValueError, match=r"p2\.json: her-off seed '0': could not convert"):
+        write_report(second, [], 10, reps=100, more=[altered("p2.json", bad_score)])
     with pytest.raises(ValueError, match="not a score record"):
         write_report(second, [], 10, reps=100, more=[altered("s.json", lambda d: d.pop("schema"))])
     # a suite the record's runs did not play, or played on other episodes

@@ -200,14 +200,17 @@ def _record_entries(
                 )
             curves = data.get("curves", {}).get(name, {})
             for seed_text, scores in data["scores"].get(name, {}).items():
-                seed = int(seed_text)
-                curve = {int(t): float(x) for t, x in curves.get(seed_text, {}).items()}
-                result = Recorded(
-                    {t: float(x) for t, x in scores.items()},
-                    curve,
-                    int(data["episodes"]),
-                    int(data["evaluation_seed"]),
-                )
+                try:
+                    seed = int(seed_text)
+                    curve = {int(t): float(x) for t, x in curves.get(seed_text, {}).items()}
+                    result = Recorded(
+                        {t: float(x) for t, x in scores.items()},
+                        curve,
+                        int(data["episodes"]),
+                        int(data["evaluation_seed"]),
+                    )
+                except ValueError as exc:
+                    raise ValueError(f"{path}: {name} seed {seed_text!r}: {exc}") from None
                 trial = Trial(f"{name}-seed{seed}", name, seed, changes)
                 entries.append(Entry(path, trial, recorded=result))
     except (KeyError, TypeError, AttributeError) as exc:
