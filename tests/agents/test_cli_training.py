@@ -116,6 +116,32 @@ def test_resume_continues_from_the_saved_step_count(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+def test_a_resume_without_a_saved_buffer_refills_it_before_training(tmp_path: Path) -> None:
+    """A kill after a validation's checkpoint (weights only) and before a timed one: the
+    resume starts with an empty buffer, so it must collect ``learning_starts`` transitions
+    before its next gradient step instead of sampling nothing (HER's buffer raised)."""
+    out = tmp_path / "run"
+    first = npprl_cli("train", "--out", str(out), *TINY)
+    assert first.returncode == 0, first.stderr
+    state_file = out / "checkpoints" / "state.json"
+    state = json.loads(state_file.read_text())
+    state["buffer_saved"] = False
+    state_file.write_text(json.dumps(state))
+    (out / "checkpoints" / "replay_buffer.npz").unlink()
+    updates = th.load(out / "checkpoints" / "last.pt", weights_only=True)["n_updates"]
+    assert int(updates) > 0
+    tiny = list(TINY)
+    tiny[tiny.index("1600")] = "2400"  # 800 more: fewer than learning_starts (1500)
+    resumed = npprl_cli("train", "--out", str(out), "--resume", *tiny)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "holds 0 transitions (no replay buffer saved)" in resumed.stderr
+    assert json.loads(resumed.stdout)["timesteps"] == 2400
+    after = th.load(out / "checkpoints" / "last.pt", weights_only=True)
+    assert int(after["num_timesteps"]) == 2400
+    assert int(after["n_updates"]) == int(updates)  # no step until the buffer refills
+
+
+@pytest.mark.slow
 def test_a_kill_loses_minutes_not_a_validation_interval(tmp_path: Path) -> None:
     """Time-based checkpoints: SIGKILL long before the first validation, then resume."""
     out = tmp_path / "run"

@@ -470,10 +470,32 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         checkpoints.load_model(model, run.last)
         if state.buffer_saved and run.buffer.exists():
             checkpoints.load_buffer(model.replay_buffer, run.buffer)  # type: ignore[arg-type]
+        refill(model, preset, run)
     else:
         write_text_atomically(run.root / "config.toml", _config_toml(preset, seed, command))
         model = build_model(preset, env, seed, run.root / "tensorboard")
     return Session(RunContext(run, preset, state), model, seed, resume, command)
+
+
+def refill(model: SAC, preset: TrainPreset, run: RunDir) -> None:
+    """A resume whose replay buffer holds fewer than ``learning_starts`` transitions (none
+    saved: the run was killed after a validation's checkpoint, which keeps weights only, and
+    before a timed one; or one saved nearly empty) waits for the missing ones before it
+    trains again, as a new run does, instead of sampling (almost) nothing: SB3 would, its
+    step count being past ``learning_starts`` already, and HER's buffer raises."""
+    buffer = model.replay_buffer
+    assert buffer is not None
+    stored = buffer.size() * buffer.n_envs
+    if stored >= preset.learning_starts:
+        return
+    model.learning_starts = model.num_timesteps + preset.learning_starts - stored
+    saved = run.buffer.name if run.buffer.exists() else "no replay buffer saved"
+    print(
+        f"npprl: --resume: the replay buffer holds {stored} transitions ({saved}), fewer than "
+        f"learning_starts = {preset.learning_starts}; training resumes at step "
+        f"{model.learning_starts}, once the missing ones are collected",
+        file=sys.stderr,
+    )
 
 
 def learn(session: Session, show_progress: bool, checkpoint_every_s: float) -> bool:
