@@ -107,6 +107,20 @@ def test_counterfactual_valid(client: TestClient) -> None:
     assert client.post("/api/counterfactual", json={"device": "spray"}).status_code == 200
 
 
+def test_counterfactual_is_shielded_as_the_live_plant_is(client: TestClient) -> None:
+    client.post("/api/step", json={"minutes": 1})
+    live = client.get("/api/state").json()["shield"]
+    what_if = client.post("/api/counterfactual", json={"device": "spray", "minutes": 10}).json()
+    assert what_if["shielded"] is True
+    assert all(what_if[b]["shield_interventions"] >= 0 for b in ("agent", "held"))
+    after = client.get("/api/state").json()["shield"]
+    assert after["decisions"] == live["decisions"]  # the live shield's counts stay the live plant's
+    client.post("/api/shield", json={"on": False})
+    bare = client.post("/api/counterfactual", json={"device": "spray", "minutes": 10}).json()
+    assert bare["shielded"] is False
+    assert bare["agent"]["shield_interventions"] == bare["held"]["shield_interventions"] == 0
+
+
 @pytest.mark.parametrize(
     ("body", "message"),
     [

@@ -136,6 +136,7 @@ def test_browser_drives_the_console(live_server: str, tmp_path: Path) -> None:
         )
         result = page.text_content("#whatif-result") or ""
         assert "heater held at" in result and "agent: P" in result and "held: P" in result
+        assert "both futures shielded" in result  # the console starts with its shield on
         assert page.evaluate("window.consoleWhatIf.device") == "heater"
         shot = tmp_path / "console.png"
         page.screenshot(path=str(shot))

@@ -12,6 +12,7 @@ import torch as th
 
 from npprl.agents import load_pretrained
 from npprl.agents.actor import ActorPolicy, GoalActor
+from npprl.control.shield import shield_for
 from npprl.envs.core import HeatupConfig, HeatupCore
 from npprl.explain import attribute, baseline, counterfactual, input_names
 from npprl.explain import values as vs
@@ -139,6 +140,29 @@ def test_counterfactual_agent_branch_is_the_live_future(agent: ActorPolicy) -> N
         counterfactual(agent, core, device="valve")
     with pytest.raises(ValueError, match=r"minutes = 0: allowed range is \[1, 360\]"):
         counterfactual(agent, core, minutes=0)
+
+
+class Reckless:
+    """Charging open, letdown shut, heaters full, no cooling, no spray: pt_high in minutes."""
+
+    def predict(self, obs: dict[str, np.ndarray], deterministic: bool = True) -> tuple:
+        wide = {"charging": 1.0, "letdown": -1.0, "heater": 1.0}
+        row = [wide.get(d, -1.0) for d in DEVICES]
+        return np.array([row] * obs["observation"].shape[0]), None
+
+
+def test_a_shielded_counterfactual_runs_both_futures_through_the_shield() -> None:
+    core = HeatupCore(1, HeatupConfig())
+    core.reset_one(0, np.random.default_rng(3), None)
+    bare = counterfactual(Reckless(), core, device="spray", minutes=60)
+    assert bare.violation == ("pt_high", "pt_high") and not bare.summary()["shielded"]
+    shield = shield_for(core.config.heatup_rate_limit_c_per_h)
+    guarded = counterfactual(Reckless(), core, device="spray", minutes=60, shield=shield)
+    assert guarded.violation == (None, None)
+    summary = guarded.summary()
+    assert summary["shielded"] and summary["minutes"] == 60.0
+    assert all(summary[b]["shield_interventions"] > 0 for b in ("agent", "held"))
+    assert shield.stats()["interventions"] == sum(guarded.interventions)
 
 
 def test_branches_copy_everything_an_episode_carries() -> None:

@@ -452,8 +452,9 @@ class ConsoleSession:
     def counterfactual(self, device: str, minutes: int) -> dict[str, Any]:
         """The agent's next ``minutes`` from now, and the same minutes with ``device`` held
         where it is (the agent deciding the other four), on copies of the plant: the
-        summary (end values, violations, difference) and both trajectories (time in
-        minutes from now; P, V, T). The live plant is not touched."""
+        summary (end values, violations, shield interventions, difference) and both
+        trajectories (time in minutes from now; P, V, T). Both futures are shielded when the
+        console's shield is on, as the live plant is. The live plant is not touched."""
         if self.agent is None:
             raise ValueError(
                 "no agent loaded: start the console with --controller pretrained or a run folder"
@@ -465,7 +466,12 @@ class ConsoleSession:
             raise ValueError(f"minutes = {minutes!r}: allowed range is [{lo}, {hi}]")
         with self.lock:  # a copy of the plant now; the futures run outside the lock
             now = self.core.branches(0, 1)
-        what_if = what_if_futures(self.agent, now, 0, device, minutes)
+            # shielded as the live plant is; a shield of its own, so that the live one's
+            # counts are the live plant's only
+            shield = (
+                shield_for(self.core.config.heatup_rate_limit_c_per_h) if self.shield_on else None
+            )
+        what_if = what_if_futures(self.agent, now, 0, device, minutes, shield)
         trajectory: dict[str, Any] = {
             "time_min": ((what_if.time_s - what_if.time_s[0]) / 60.0).round(3).tolist()
         }

@@ -4,7 +4,9 @@ one device held where it is now while the agent keeps deciding the other four.
 Both futures start from an exact copy of the live episode (``HeatupCore.branches``: plant
 state, targets, heat-up-rate limit) and run the deterministic agent in closed loop, so the
 difference is the held device's doing (its direct effect and the agent's reaction to it).
-The live episode is not touched.
+The live episode is not touched. With a ``shield``, both futures run shielded, as the
+console runs the live plant when its shield is on: the shield may then move the held device
+too, and each future counts the decisions it changed.
 
 >>> from npprl.explain import counterfactual
 >>> what_if = counterfactual(agent, env.unwrapped.core, device="spray", minutes=30)
@@ -19,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.control.shield import Shield
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
 from npprl.plant import DEVICES
@@ -42,6 +45,10 @@ class Counterfactual:
     """The violation that ended each future, if one did."""
     target: NDArray[np.float64]
     """(3,): the target now."""
+    shielded: bool = False
+    """Whether a shield filtered both futures' actions."""
+    interventions: tuple[int, int] = (0, 0)
+    """Decisions the shield changed in each future."""
 
     def summary(self) -> dict[str, Any]:
         """JSON-able: the end state of each future, its violation, and the difference."""
@@ -50,11 +57,13 @@ class Counterfactual:
             "device": self.device,
             "held_at": self.held_at,
             "minutes": float(self.time_s[-1] - self.time_s[0]) / 60.0,
+            "shielded": self.shielded,
         }
         for b, name in enumerate(BRANCHES):
             out[name] = {
                 **dict(zip(mdp.TARGET_KEYS, end[b].round(3).tolist(), strict=True)),
                 "violation": self.violation[b],
+                "shield_interventions": self.interventions[b],
                 "objectives_met": dict(
                     zip(
                         mdp.OBJECTIVES,
@@ -70,12 +79,18 @@ class Counterfactual:
 
 
 def counterfactual(
-    policy: Any, core: HeatupCore, index: int = 0, device: str = "spray", minutes: int = 30
+    policy: Any,
+    core: HeatupCore,
+    index: int = 0,
+    device: str = "spray",
+    minutes: int = 30,
+    shield: Shield | None = None,
 ) -> Counterfactual:
     """The two futures of sub-environment ``index`` of ``core`` over ``minutes`` (each a
     decision): the agent as it is, and the agent with ``device`` held at its current
     position. ``policy.predict(obs)`` acts (any npprl actor, or a controller with that
-    method); ``core`` must give the observation it was trained on."""
+    method); ``core`` must give the observation it was trained on. ``shield`` filters both
+    futures' actions (pass a fresh one: its counts grow with every decision it checks)."""
     if device not in DEVICES:
         raise ValueError(f"device = {device!r}: use one of {list(DEVICES)}")
     if not isinstance(minutes, int) or not 1 <= minutes <= 360:
@@ -89,12 +104,17 @@ def counterfactual(
     time_s = np.empty(n + 1)
     violation: list[str | None] = [None, None]
     alive = np.ones(2, dtype=bool)
+    interventions = np.zeros(2, dtype=np.int64)
     values[:, 0] = futures.values()
     time_s[0] = futures.plant.time_s[0]
     for t in range(n):
         actions, _ = policy.predict(futures.observation(), deterministic=True)
         actions = np.array(actions, dtype=np.float64)
         actions[1, j] = 2.0 * held_at - 1.0
+        if shield is not None:
+            actions, decision = shield.filter_actions(futures.plant, actions, alive)
+            actions = actions.astype(np.float64)
+            interventions += decision.intervened
         result = futures.step(actions)
         setpoints[:, t] = mdp.setpoints_from_actions(actions)
         now = futures.values()
@@ -111,4 +131,6 @@ def counterfactual(
         setpoints,
         (violation[0], violation[1]),
         core.targets[index].copy(),
+        shield is not None,
+        (int(interventions[0]), int(interventions[1])),
     )

@@ -247,6 +247,9 @@ async function whatIf() {
       `after ${fixed(r.minutes, 0)} min, ${device} held at ${fixed(pct(r.held_at), 0)}%`,
       row("agent", r.agent), row("held", r.held),
       `held − agent: ΔP ${signed(d.pressure_kgcm2, 2)}, ΔV ${signed(d.level_pct, 2)}, ΔT ${signed(d.temperature_c, 2)}`,
+      r.shielded
+        ? `both futures shielded (decisions changed: agent ${r.agent.shield_interventions}, held ${r.held.shield_interventions})`
+        : "shield off: both futures unshielded",
     ];
     out.textContent = "";
     lines.forEach((l, i) => {
