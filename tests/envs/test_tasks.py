@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 from npprl import ENV_ID
 from npprl.baselines.pi import PIController
-from npprl.envs import mdp, tasks
+from npprl.envs import mdp, scenarios, tasks
 from npprl.envs.core import HeatupConfig, HeatupCore
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.envs.vector import HeatupVectorEnv
@@ -69,9 +69,11 @@ def test_a_start_the_plant_cannot_settle_into_is_drawn_again(
     calls = {"n": 0}
     real = tasks.whole
 
-    def first_impossible(rng: np.random.Generator, params: PlantParams) -> dict:
+    def first_impossible(
+        rng: np.random.Generator, params: PlantParams, targets: mdp.TargetSampler
+    ) -> dict:
         calls["n"] += 1
-        options = real(rng, params)
+        options = real(rng, params, targets)
         if calls["n"] == 1:
             options["initial_condition"] = impossible | {"steady": True}
         return options
@@ -83,7 +85,7 @@ def test_a_start_the_plant_cannot_settle_into_is_drawn_again(
 
 
 def test_bad_task_is_refused_by_name() -> None:
-    with pytest.raises(ValueError, match=r"task = 'nope': use one of \['paper', 'whole'\]"):
+    with pytest.raises(ValueError, match=r"task = 'nope': use one of \['paper', 'whole', 'wide'\]"):
         gym.make(ENV_ID, task="nope")
 
 
@@ -99,3 +101,41 @@ def test_the_environment_contract_holds_and_pi_reaches_the_whole_task() -> None:
         for s, d, limit in zip(seeds, draws, limits, strict=True)
     ]
     assert summarize(episodes)["success_rate"] >= 0.95
+
+
+def test_wide_draws_level_targets_up_to_80_and_pi_reaches_them() -> None:
+    """cooldown-b holds its start's 80% level: a target ``whole`` never draws, ``wide`` does;
+    every other part of an episode is drawn as ``whole``'s."""
+    cooldown_b = scenarios.get("cooldown-b").options(np.random.default_rng(0))["target"]
+    levels = {name: sampler.level_pct for name, sampler in tasks.DRAWN_TASKS.items()}
+    assert not levels["whole"][0] <= cooldown_b["level_pct"] <= levels["whole"][1]
+    assert levels["wide"][0] <= cooldown_b["level_pct"] <= levels["wide"][1]
+    rng = np.random.default_rng(7)
+    draws = [tasks.whole(rng, PlantParams(), tasks.WIDE_TARGETS) for _ in range(2000)]
+    targets = [d["target"] for d in draws] + [
+        t for d in draws for _, t in d.get("target_schedule", [])
+    ]
+    assert all(mdp.target_problem(*t.values()) is None for t in targets)
+    level = np.array([t["level_pct"] for t in targets])
+    assert level.max() > 78 and level.min() < 21 and 0.2 < np.mean(level > 60) < 0.4
+    steady = [d for d in draws if "initial_condition" in d]
+    assert 0.45 < len(steady) / len(draws) < 0.55
+    a, _ = HeatupVectorEnv(num_envs=4, task="wide").reset(seed=3)
+    b, _ = HeatupVectorEnv(num_envs=4, task="wide").reset(seed=3)
+    whole, _ = HeatupVectorEnv(num_envs=4, task="whole").reset(seed=3)
+    assert all(a[k].tobytes() == b[k].tobytes() for k in a)
+    assert a["desired_goal"].tobytes() != whole["desired_goal"].tobytes()
+    # the plant can hold what wide adds: the PI reaches targets with the level above 60%
+    high = [
+        (s, d)
+        for s in range(41_000, 41_200)
+        if (d := tasks.whole(np.random.default_rng(s), PlantParams(), tasks.WIDE_TARGETS))[
+            "target"
+        ]["level_pct"]
+        > 65
+        and "target_schedule" not in d
+        and "heatup_rate_limit_c_per_h" not in d
+    ][:16]
+    assert len(high) == 16
+    episodes = run_episodes(PIController(), [s for s, _ in high], [d for _, d in high])
+    assert summarize(episodes)["success_rate"] >= 0.9  # 16 of 16 when written

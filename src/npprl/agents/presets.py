@@ -16,7 +16,7 @@ from npprl.registration import MAX_EPISODE_STEPS
 
 HerMode = Literal["future", "paper", "off"]
 CriticKind = Literal["mlp", "two-channel"]
-TaskName = Literal["paper", "whole"]
+TaskName = Literal["paper", "whole", "wide"]
 RewardName = Literal["paper", "operator"]
 
 
@@ -73,7 +73,8 @@ class TrainPreset:
     npprl.envs.mdp.device_cost); validation and test count success either way."""
     task: TaskName = "paper"
     """Episodes to train, validate and test on: 'paper' (its snapshots and target ranges) or
-    'whole' (the whole reachable task, npprl.envs.tasks)."""
+    'whole' (the whole reachable task, npprl.envs.tasks) or 'wide' (whole, with level targets
+    up to 80%)."""
     observe_rate_limit: bool = False
     """Append the margin to the episode's heat-up-rate limit to the observation (the whole
     task puts a limit on some of its episodes)."""
@@ -105,7 +106,9 @@ class TrainPreset:
         if self.reward not in get_args(RewardName):
             raise ValueError(f"preset {self.name}: reward = {self.reward!r}: paper or operator")
         if self.task not in get_args(TaskName):
-            raise ValueError(f"preset {self.name}: task = {self.task!r}: use paper or whole")
+            raise ValueError(
+                f"preset {self.name}: task = {self.task!r}: use one of {list(get_args(TaskName))}"
+            )
         if self.critic not in ("mlp", "two-channel"):
             raise ValueError(f"preset {self.name}: critic = {self.critic!r}: mlp or two-channel")
         if self.her != "off" and self.learning_starts <= self.n_envs * MAX_EPISODE_STEPS:

@@ -155,14 +155,15 @@ class HeatupCore:
         self, i: int, rng: np.random.Generator, options: Mapping[str, Any] | None
     ) -> None:
         """Start a new episode in sub-environment i, drawing from ``rng`` (kept for it)."""
-        if not options and self.config.task == "whole":
+        targets = tasks.DRAWN_TASKS.get(self.config.task)
+        if not options and targets is not None:
             for _ in range(100):  # a steady start the plant cannot settle into: draw again
                 try:
-                    self._reset_one(i, rng, tasks.whole(rng, self.config.plant_params))
+                    self._reset_one(i, rng, tasks.whole(rng, self.config.plant_params, targets))
                     return
                 except InfeasibleStartError:
                     continue
-            raise RuntimeError("task 'whole': no steady start found in 100 draws")
+            raise RuntimeError(f"task {self.config.task!r}: no steady start found in 100 draws")
         self._reset_one(i, rng, options)
 
     def _reset_one(

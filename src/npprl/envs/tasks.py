@@ -12,6 +12,9 @@
   target changes once or twice, at random times between 30 min and 4.5 h; and in 30% (drawn
   on their own) a heat-up-rate limit between 20 and 55 °C/h is in force (the tech-spec
   suite's 28 °C/h among them), which an agent sees with ``observe_rate_limit``.
+* ``wide``: ``whole`` with level targets over the operating region, 20–80% (``whole``'s stop
+  at 60%, so cooldown-b, which holds its start's 80%, asks for a target ``whole`` never
+  draws). Every other draw as ``whole``'s, from the same generator in the same order.
 
 A draw uses the episode's own generator, so a seed gives the same episode, bit for bit.
 """
@@ -25,10 +28,15 @@ import numpy as np
 from npprl.envs.mdp import TARGET_KEYS, TargetSampler, target_problem
 from npprl.plant import PlantParams
 
-TASKS = ("paper", "whole")
+TASKS = ("paper", "whole", "wide")
 WHOLE_TARGETS = TargetSampler(
     pressure_kgcm2=(20.0, 45.0), level_pct=(20.0, 60.0), temperature_c=(100.0, 180.0)
 )
+WIDE_TARGETS = TargetSampler(
+    pressure_kgcm2=(20.0, 45.0), level_pct=(20.0, 80.0), temperature_c=(100.0, 180.0)
+)
+DRAWN_TASKS = {"whole": WHOLE_TARGETS, "wide": WIDE_TARGETS}
+"""The tasks whose episodes ``whole`` draws, and their target ranges."""
 WHOLE_STARTS = {
     "pressure_kgcm2": (20.0, 40.0),
     "level_pct": (25.0, 80.0),
@@ -58,15 +66,18 @@ def steady_start(rng: np.random.Generator, params: PlantParams) -> dict[str, Any
             return dict(zip(TARGET_KEYS, (p, v, t), strict=True)) | {"steady": True}
 
 
-def whole(rng: np.random.Generator, params: PlantParams) -> dict[str, Any]:
+def whole(
+    rng: np.random.Generator, params: PlantParams, targets: TargetSampler = WHOLE_TARGETS
+) -> dict[str, Any]:
     """Reset options of one ``whole`` episode (``initial_condition`` None: a paper
-    snapshot, drawn by the environment as for ``paper``)."""
-    options: dict[str, Any] = {"target": WHOLE_TARGETS.sample(rng, params)}
+    snapshot, drawn by the environment as for ``paper``); ``targets``: the ranges of its
+    targets (``WIDE_TARGETS`` for ``wide``)."""
+    options: dict[str, Any] = {"target": targets.sample(rng, params)}
     if rng.random() < STEADY_SHARE:
         options["initial_condition"] = steady_start(rng, params)
     if rng.random() < SCHEDULE_SHARE:
         times = np.sort(rng.uniform(*SCHEDULE_WINDOW_S, size=int(rng.integers(1, 3))))
-        options["target_schedule"] = [(float(t), WHOLE_TARGETS.sample(rng, params)) for t in times]
+        options["target_schedule"] = [(float(t), targets.sample(rng, params)) for t in times]
     if rng.random() < RATE_LIMIT_SHARE:  # drawn last: the draws above are the npprl 0.3 task's
         options["heatup_rate_limit_c_per_h"] = float(rng.uniform(*RATE_LIMITS_C_PER_H))
     return options
