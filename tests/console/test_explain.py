@@ -112,7 +112,8 @@ def test_counterfactual_is_shielded_as_the_live_plant_is(client: TestClient) -> 
     live = client.get("/api/state").json()["shield"]
     what_if = client.post("/api/counterfactual", json={"device": "spray", "minutes": 10}).json()
     assert what_if["shielded"] is True
-    assert all(what_if[b]["shield_interventions"] >= 0 for b in ("agent", "held"))
+    counts = [what_if[b]["shield_interventions"] for b in ("agent", "held")]
+    assert all(isinstance(c, int) and c >= 0 for c in counts)
     after = client.get("/api/state").json()["shield"]
     assert after["decisions"] == live["decisions"]  # the live shield's counts stay the live plant's
     client.post("/api/shield", json={"on": False})

@@ -356,11 +356,14 @@ class ConsoleSession:
     # ------------------------------------------------------------------------- shield
     def _init_shield(self) -> None:
         """Every controller (agent, PI, manual) is shielded unless the operator turns it off."""
-        self.shield: Shield = shield_for(self.core.config.heatup_rate_limit_c_per_h)
+        self.shield: Shield = self._new_shield()
         self.shield_on = True
         self.shield_last: dict[str, Any] | None = None
         self.shield_log: list[dict[str, Any]] = []
         self.time_to_limit_s: dict[str, float | None] = {}
+
+    def _new_shield(self) -> Shield:
+        return shield_for(self.core.config.heatup_rate_limit_c_per_h)
 
     def _shield_reset(self) -> None:
         self.shield_last = None
@@ -466,11 +469,10 @@ class ConsoleSession:
             raise ValueError(f"minutes = {minutes!r}: allowed range is [{lo}, {hi}]")
         with self.lock:  # a copy of the plant now; the futures run outside the lock
             now = self.core.branches(0, 1)
-            # shielded as the live plant is; a shield of its own, so that the live one's
-            # counts are the live plant's only
-            shield = (
-                shield_for(self.core.config.heatup_rate_limit_c_per_h) if self.shield_on else None
-            )
+            shielded = self.shield_on
+        # shielded as the live plant is; a shield of its own, so that the live one's counts
+        # are the live plant's only
+        shield = self._new_shield() if shielded else None
         what_if = what_if_futures(self.agent, now, 0, device, minutes, shield)
         trajectory: dict[str, Any] = {
             "time_min": ((what_if.time_s - what_if.time_s[0]) / 60.0).round(3).tolist()

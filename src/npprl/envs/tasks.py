@@ -21,6 +21,7 @@ A draw uses the episode's own generator, so a seed gives the same episode, bit f
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -28,15 +29,13 @@ import numpy as np
 from npprl.envs.mdp import TARGET_KEYS, TargetSampler, target_problem
 from npprl.plant import PlantParams
 
-TASKS = ("paper", "whole", "wide")
 WHOLE_TARGETS = TargetSampler(
     pressure_kgcm2=(20.0, 45.0), level_pct=(20.0, 60.0), temperature_c=(100.0, 180.0)
 )
-WIDE_TARGETS = TargetSampler(
-    pressure_kgcm2=(20.0, 45.0), level_pct=(20.0, 80.0), temperature_c=(100.0, 180.0)
-)
+WIDE_TARGETS = replace(WHOLE_TARGETS, level_pct=(20.0, 80.0))
 DRAWN_TASKS = {"whole": WHOLE_TARGETS, "wide": WIDE_TARGETS}
 """The tasks whose episodes ``whole`` draws, and their target ranges."""
+TASKS = ("paper", *DRAWN_TASKS)
 WHOLE_STARTS = {
     "pressure_kgcm2": (20.0, 40.0),
     "level_pct": (25.0, 80.0),
