@@ -5,13 +5,17 @@
 Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/``, exports
 ``actor.onnx`` from them (``npprl export``: the agent without PyTorch) and writes
 ``card.json`` next to them: the training command, seed, preset, wall time and the run's test
-evaluation (from RUN/eval.json), so that the shipped weights say how they were made.
+evaluation (from RUN/eval.json), so that the shipped weights say how they were made. Paths in
+the recorded command that lie under the folder it is run from are written relative to it
+(``sweeps/x``, not ``/home/me/npprl/sweeps/x``): the card says how to repeat the run from a
+clone, and does not carry the trainer's home folder.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import tomllib
 from pathlib import Path
@@ -24,7 +28,14 @@ from npprl.registration import ENV_ID
 PACKAGE_DIR = Path(__file__).parent / "pretrained"
 
 
-def ship(run: Path, name: str = "fast") -> Path:
+def portable(command: str, base: Path) -> str:
+    """``command`` with absolute paths under ``base`` written relative to it."""
+    return command.replace(str(base.resolve()) + os.sep, "")
+
+
+def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
+    """Copy ``run``'s actor into the package as ``name``; paths relative to ``base`` (cwd)."""
+    base = Path.cwd() if base is None else base
     actor = run / "actor"
     for required in (
         actor / "actor.pt",
@@ -37,7 +48,10 @@ def ship(run: Path, name: str = "fast") -> Path:
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
-    shutil.copy2(actor / "actor.json", target / "actor.json")
+    actor_card = json.loads((actor / "actor.json").read_text())
+    if isinstance(actor_card.get("command"), str):
+        actor_card["command"] = portable(actor_card["command"], base)
+    (target / "actor.json").write_text(json.dumps(actor_card, indent=2) + "\n")
     export(ActorPolicy.load(target), target / "actor.onnx")
     for file in ("values.json", "values.pt"):  # the value split (npprl fit-values), if fitted
         if (actor / file).exists():
@@ -50,7 +64,7 @@ def ship(run: Path, name: str = "fast") -> Path:
     card = {
         "name": name,
         "environment": ENV_ID,
-        "command": config["command"],
+        "command": portable(config["command"], base),
         "seed": config["seed"],
         "versions": {k: config[k] for k in ("npprl", "stable_baselines3", "torch", "python")},
         "machine": config["machine"],

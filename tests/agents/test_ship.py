@@ -1,0 +1,77 @@
+"""Shipping a run as the package's agent: what the card and the files say."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from npprl.agents import ship as ship_module
+from npprl.agents.pretrained import pretrained_card, pretrained_dir
+from npprl.deploy import load_onnx
+
+
+def _finished_run(root: Path) -> Path:
+    """A run folder as a sweep trial leaves it, with the shipped agent's weights."""
+    run = root / "sweeps" / "wide" / "runs" / "seed0"
+    (run / "actor").mkdir(parents=True)
+    command = f"npprl sweep trial seed0 (sweep {root / 'sweeps' / 'wide'})"
+    shutil.copy2(pretrained_dir() / "actor.pt", run / "actor" / "actor.pt")
+    card = json.loads((pretrained_dir() / "actor.json").read_text())
+    (run / "actor" / "actor.json").write_text(json.dumps({**card, "command": command}))
+    source = pretrained_card()
+    config = {k: source["versions"][k] for k in ("npprl", "stable_baselines3", "torch", "python")}
+    lines = [f"command = {json.dumps(command)}", "seed = 0", 'machine = "x86_64, 2 cores"']
+    lines += [f"{k} = {json.dumps(v)}" for k, v in config.items()]
+    lines += ["[preset]", 'name = "fast"', 'task = "wide"']
+    (run / "config.toml").write_text("\n".join(lines) + "\n")
+    evaluation = {
+        "timesteps": 440_000,
+        "actor": {"timesteps": 400_000},
+        "state": {"wall_s": 1488.0},
+        "best_validation_success": 1.0,
+        "test": source["test"],
+        "test_seeds": source["test_seeds"],
+    }
+    (run / "eval.json").write_text(json.dumps(evaluation))
+    return run
+
+
+def test_the_card_records_paths_relative_to_the_clone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    run = _finished_run(tmp_path)
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    target = ship_module.ship(run, "trial", base=tmp_path)
+    card = json.loads((target / "card.json").read_text())
+    assert card["command"] == "npprl sweep trial seed0 (sweep sweeps/wide)"
+    assert card["seed"] == 0 and card["preset"]["task"] == "wide"
+    assert card["selected_checkpoint_transitions"] == 400_000
+    actor = json.loads((target / "actor.json").read_text())
+    assert actor["command"] == card["command"]
+    # the ONNX file's metadata is the rewritten actor card: no absolute path anywhere
+    assert load_onnx(target / "actor.onnx").card["command"] == card["command"]
+    for file in ("card.json", "actor.json", "actor.onnx"):
+        assert str(tmp_path).encode() not in (target / file).read_bytes(), file
+    # no value split in the run: none beside the shipped actor either
+    assert not (target / "values.json").exists()
+
+
+def test_a_path_outside_the_clone_is_kept_as_it_is(tmp_path: Path) -> None:
+    command = "npprl train --preset fast --seed 0 --out /elsewhere/runs/a"
+    assert ship_module.portable(command, tmp_path) == command
+    inside = f"npprl train --out {tmp_path.resolve()}/runs/a"
+    assert ship_module.portable(inside, tmp_path) == "npprl train --out runs/a"
+
+
+def test_shipping_an_unfinished_run_says_what_is_missing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    run = _finished_run(tmp_path)
+    (run / "eval.json").unlink()
+    with pytest.raises(FileNotFoundError, match=r"eval\.json missing"):
+        ship_module.ship(run, "trial", base=tmp_path)
+    assert not (tmp_path / "package").exists()  # nothing half-shipped
