@@ -13,8 +13,9 @@ from npprl.agents.pretrained import pretrained_card, pretrained_dir
 from npprl.deploy import load_onnx
 
 
-def _finished_run(root: Path) -> Path:
-    """A run folder as a sweep trial leaves it, with the shipped agent's weights."""
+def _finished_run(root: Path, values: bool = False) -> Path:
+    """A run folder as a sweep trial leaves it, with the shipped agent's weights (and its
+    value split, fitted on this run, with ``values``)."""
     run = root / "sweeps" / "wide" / "runs" / "seed0"
     (run / "actor").mkdir(parents=True)
     command = f"npprl sweep trial seed0 (sweep {root / 'sweeps' / 'wide'})"
@@ -36,13 +37,17 @@ def _finished_run(root: Path) -> Path:
         "test_seeds": source["test_seeds"],
     }
     (run / "eval.json").write_text(json.dumps(evaluation))
+    if values:
+        split = json.loads((pretrained_dir() / "values.json").read_text())
+        (run / "actor" / "values.json").write_text(json.dumps({**split, "run": str(run)}))
+        shutil.copy2(pretrained_dir() / "values.pt", run / "actor" / "values.pt")
     return run
 
 
 def test_the_card_records_paths_relative_to_the_clone(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    run = _finished_run(tmp_path)
+    run = _finished_run(tmp_path, values=True)
     monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
     target = ship_module.ship(run, "trial", base=tmp_path)
     card = json.loads((target / "card.json").read_text())
@@ -53,10 +58,13 @@ def test_the_card_records_paths_relative_to_the_clone(
     assert actor["command"] == card["command"]
     # the ONNX file's metadata is the rewritten actor card: no absolute path anywhere
     assert load_onnx(target / "actor.onnx").card["command"] == card["command"]
-    for file in ("card.json", "actor.json", "actor.onnx"):
+    values = json.loads((target / "values.json").read_text())
+    assert values["run"] == "sweeps/wide/runs/seed0" and (target / "values.pt").exists()
+    for file in ("card.json", "actor.json", "actor.onnx", "values.json"):
         assert str(tmp_path).encode() not in (target / file).read_bytes(), file
-    # no value split in the run: none beside the shipped actor either
-    assert not (target / "values.json").exists()
+    # shipped again from a run without a split: the old one does not stay beside it
+    ship_module.ship(_finished_run(tmp_path / "other"), "trial", base=tmp_path)
+    assert not (target / "values.json").exists() and not (target / "values.pt").exists()
 
 
 def test_a_path_outside_the_clone_is_kept_as_it_is(tmp_path: Path) -> None:

@@ -58,6 +58,11 @@ def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
             shutil.copy2(actor / file, target / file)
         else:  # never leave another agent's split beside this one
             (target / file).unlink(missing_ok=True)
+    if (target / "values.json").exists():  # it names the run it was fitted on
+        values = json.loads((target / "values.json").read_text())
+        if isinstance(values.get("run"), str):
+            values["run"] = portable(values["run"], base)
+        (target / "values.json").write_text(json.dumps(values, indent=2) + "\n")
     evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
     with (run / "config.toml").open("rb") as fh:
         config = tomllib.load(fh)
