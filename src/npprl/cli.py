@@ -8,7 +8,7 @@ import os
 import shutil
 import sys
 from collections.abc import Callable
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any, Literal, NoReturn, get_args, get_origin, get_type_hints
 
@@ -298,17 +298,26 @@ def _sweep(args: argparse.Namespace) -> int:
         )
         plan.check()
         _writable_dir(out, "--out")
+        changed = False
         if args.resume:
             saved = plans.load_plan(out)
-            if saved.to_dict() != plan.to_dict():
+            if replace(saved, base=plan.base).to_dict() != plan.to_dict():
                 raise CliError(
                     f"--resume: {out} was planned with other options; rerun with the "
                     "command in its sweep.json"
                 )
+            if saved.base != plan.base:  # the same options; the preset changed since
+                changed, plan = True, saved
         elif out.exists() and any(out.iterdir()):
             raise CliError(f"--out {out}: not empty; pass --resume to continue that sweep")
         if args.address is None and not isolate.isolated():
             return _sweep_isolated(args.argv)
+        if changed:
+            print(
+                f"npprl sweep: --preset {plan.preset} has changed since {out} was planned; "
+                "its trials keep the preset they were planned with",
+                file=sys.stderr,
+            )
         plans.save_plan(out, plan, ["npprl", *args.argv])
         done = run_sweep(
             out,

@@ -93,3 +93,71 @@ def test_a_damaged_plan_is_refused_in_one_line(tmp_path: Path) -> None:
     (tmp_path / "sweep.json").write_text("[1, 2]")
     with pytest.raises(ValueError, match="not an object"):
         plans.load_plan(tmp_path)
+
+
+def test_a_plan_keeps_its_preset_when_the_code_changes_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from npprl.agents import presets
+
+    plan = plans.SweepPlan("fast", (0,), {"her-off": {"her": "off"}}, 10, 1)
+    plans.save_plan(tmp_path, plan, ["npprl", "sweep"])
+    monkeypatch.setitem(presets.PRESETS, "fast", presets.FAST.replace(gamma=0.5))
+    loaded = plans.load_plan(tmp_path)
+    assert loaded.preset_for(loaded.trials[0]).gamma == presets.FAST.gamma  # as planned
+    assert loaded.preset_for(loaded.trials[0]).her == "off"
+    assert plans.SweepPlan("fast", (0,), {"base": {}}, 10, 1).base_preset.gamma == 0.5  # new
+
+
+def _version_1(plan: plans.SweepPlan) -> dict[str, object]:
+    """sweep.json as npprl 0.4 wrote it: the preset's name, not the preset."""
+    data = plan.to_dict()
+    del data["base"]
+    return {**data, "version": 1}
+
+
+def test_a_version_1_plan_means_the_presets_of_its_time(tmp_path: Path) -> None:
+    import json
+
+    from npprl.agents.presets import FAST
+
+    variants = {
+        "her-paper": {"her": "paper"},
+        "task-wide_her-paper": {"task": "wide", "her": "paper"},
+    }
+    (tmp_path / "sweep.json").write_text(
+        json.dumps(_version_1(plans.SweepPlan("fast", (0,), variants, 10, 1)))
+    )
+    loaded = plans.load_plan(tmp_path)
+    by_variant = {t.variant: loaded.preset_for(t) for t in loaded.trials}
+    # npprl 0.4's fast: HER future on the whole task; a variant changes that, not 0.5's fast
+    assert loaded.base_preset == FAST.replace(her="future", task="whole")
+    assert by_variant["her-paper"] == FAST.replace(task="whole")
+    assert by_variant["task-wide_her-paper"] == FAST
+
+
+def test_a_resume_after_the_preset_changed_trains_what_was_planned(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    from npprl.agents.presets import FAST
+    from npprl.cli import main
+    from npprl.sweep import run
+
+    ran: list[plans.SweepPlan] = []
+    monkeypatch.setattr(run, "run_sweep", lambda out, plan, *a, **k: ran.append(plan) or {})
+    out = tmp_path / "sweep"
+    out.mkdir()
+    old = plans.SweepPlan("fast", (0, 1), {"her-off": {"her": "off"}}, 100, 1)
+    (out / "sweep.json").write_text(json.dumps(_version_1(old)))
+    argv = ["sweep", "--seeds", "0-1", "--her", "off", "--out", str(out), "--resume"]
+    assert main([*argv, "--address", "127.0.0.1:1"]) == 0
+    assert "has changed since" in capsys.readouterr().err
+    (plan,) = ran
+    assert plan.preset_for(plan.trials[0]) == FAST.replace(her="off", task="whole")
+    saved = json.loads((out / "sweep.json").read_text())
+    assert saved["version"] == plans.PLAN_VERSION and saved["base"]["task"] == "whole"
+    # other options are still refused, and nothing is trained
+    assert main(["sweep", "--seeds", "0-2", "--her", "off", "--out", str(out), "--resume"]) == 2
+    assert len(ran) == 1

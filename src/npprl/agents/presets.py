@@ -222,7 +222,9 @@ FAST = TrainPreset(
     actor_net=(128, 128),
     critic="mlp",
     critic_net=(128, 128),
-    her="future",
+    # npprl 0.5: the paper's light HER (5% relabelled, 3 steps ahead), the best of the three
+    # modes over ten seeds (docs/results.md, "HER or not"); 0.4 used "future" (4 goals)
+    her="paper",
     her_n_sampled_goal=4,
     weight_decay=0.0,
     observe_devices=True,
@@ -231,7 +233,8 @@ FAST = TrainPreset(
     # npprl 0.3: the whole reachable task and a cost on device travel (docs/training.md);
     # the agent shipped before was trained with task="paper", reward="paper"
     reward="operator",
-    task="whole",
+    # npprl 0.5: level targets up to 80% ("wide"; 0.3 and 0.4: "whole", up to 60%)
+    task="wide",
     # npprl 0.4: a heat-up-rate limit on some whole-task episodes, and its margin observed
     observe_rate_limit=True,
 )

@@ -9,7 +9,7 @@ finished training runs.
 
 Learners:
 
-- ``sb3-sac``: what ``npprl train --preset fast`` runs (SB3's SAC, HER future, the
+- ``sb3-sac``: what ``npprl train --preset fast --her future`` runs (SB3's SAC, HER future, the
   goal-deviation features).
 - ``sb3-sac-fused``: the same, with the twin critics computed as one batched network
   (``FusedCritic`` below: the same function and initial weights, one ``baddbmm`` per layer
@@ -128,7 +128,8 @@ def build(learner: str, seed: int = 0) -> Any:
     from npprl.agents.training import build_model
     from npprl.agents.vec_env import SB3HeatupVecEnv
 
-    preset = presets.get("fast").replace(buffer_size=BUFFER)
+    # HER future, as every other learner here (and as the numbers in docs/benchmarks.md)
+    preset = presets.get("fast").replace(buffer_size=BUFFER, her="future")
     env = SB3HeatupVecEnv(
         num_envs=preset.n_envs,
         observe_devices=preset.observe_devices,

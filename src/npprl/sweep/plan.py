@@ -24,8 +24,17 @@ from npprl.agents.presets import TrainPreset
 from npprl.agents.presets import get as get_preset
 from npprl.files import read_json_object, write_text_atomically
 
-PLAN_VERSION = 1
+PLAN_VERSION = 2
+"""2 (npprl 0.5): sweep.json holds the whole base preset. Version 1 held only its name, and a
+name means what the preset says now: a plan must not change with the code."""
 MAX_TRIALS = 1000
+
+V1_PRESETS: dict[str, TrainPreset] = {
+    "fast": get_preset("fast").replace(her="future", task="whole"),
+    "paper": get_preset("paper"),
+}
+"""What a version-1 plan's preset name meant: the presets while version 1 was written (npprl
+0.4; ``fast`` became HER paper on the wide task in 0.5)."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +55,17 @@ class SweepPlan:
     """Variant name -> the preset fields it changes (``base`` for none)."""
     test_episodes: int
     cpus_per_trial: int
+    base: TrainPreset | None = None
+    """The preset the variants change, whole; default: the named preset as it is now."""
+
+    def __post_init__(self) -> None:
+        if self.base is None:
+            object.__setattr__(self, "base", get_preset(self.preset))
+
+    @property
+    def base_preset(self) -> TrainPreset:
+        assert self.base is not None  # set in __post_init__
+        return self.base
 
     @property
     def trials(self) -> list[Trial]:
@@ -56,7 +76,10 @@ class SweepPlan:
         ]
 
     def preset_for(self, trial: Trial) -> TrainPreset:
-        return get_preset(self.preset).replace(**trial.changes)
+        return self.base_preset.replace(**trial.changes)
+
+    def variant_preset(self, name: str) -> TrainPreset:
+        return self.base_preset.replace(**self.variants[name])
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -66,6 +89,7 @@ class SweepPlan:
             "variants": {k: jsonable(v) for k, v in self.variants.items()},
             "test_episodes": self.test_episodes,
             "cpus_per_trial": self.cpus_per_trial,
+            "base": self.base_preset.to_dict(),
             "trials": [
                 {"name": t.name, "variant": t.variant, "seed": t.seed, "run": f"runs/{t.name}"}
                 for t in self.trials
@@ -74,15 +98,22 @@ class SweepPlan:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SweepPlan:
-        if data.get("version") != PLAN_VERSION:
-            raise ValueError(f"sweep.json version {data.get('version')!r}: need {PLAN_VERSION}")
+        version = data.get("version")
+        preset = str(data["preset"])
+        if version == PLAN_VERSION:
+            base = TrainPreset.from_dict(data["base"])
+        elif version == 1 and preset in V1_PRESETS:
+            base = V1_PRESETS[preset]
+        else:
+            raise ValueError(f"sweep.json version {version!r}: need {PLAN_VERSION} (or 1)")
         variants = {name: from_json(ch) for name, ch in data["variants"].items()}
         plan = cls(
-            str(data["preset"]),
+            preset,
             tuple(int(s) for s in data["seeds"]),
             variants,
             int(data["test_episodes"]),
             int(data["cpus_per_trial"]),
+            base,
         )
         plan.check()
         return plan
@@ -95,7 +126,7 @@ class SweepPlan:
             raise ValueError(f"{len(self.trials)} trials: at most {MAX_TRIALS}")
         for name, changes in self.variants.items():
             try:
-                get_preset(self.preset).replace(**changes)
+                self.base_preset.replace(**changes)
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"variant {name}: {exc}") from None
 

@@ -40,7 +40,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.agents.presets import TrainPreset
-from npprl.agents.presets import get as get_preset
 from npprl.evaluation.stats import estimates, iqm_by_task
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
@@ -96,6 +95,8 @@ class Pool:
     variants: dict[str, dict[str, Any]]
     entries: tuple[Entry, ...]
     test_episodes: int
+    presets: dict[str, TrainPreset]
+    """Variant -> the preset its trials train with (the plan's base with its changes)."""
 
     @property
     def seeds(self) -> list[int]:
@@ -111,6 +112,7 @@ def pool(roots: Sequence[Path]) -> Pool:
         load_plan(roots[0])  # the report's folder must be a sweep folder: its clear error
     entries: list[Entry] = []
     variants: dict[str, dict[str, Any]] = {}
+    presets: dict[str, TrainPreset] = {}
     where: dict[tuple[str, int], Path] = {}
     plans: list[tuple[Path, SweepPlan]] = []
     for root in roots:
@@ -135,6 +137,12 @@ def pool(roots: Sequence[Path]) -> Pool:
                 raise ValueError(
                     f"{root}: variant {name!r} changes {changes}, elsewhere {variants[name]}"
                 )
+            trained = plan.variant_preset(name)
+            if presets.setdefault(name, trained) != trained:  # the preset changed between
+                raise ValueError(  # the two plans (a version-2 plan keeps its whole preset)
+                    f"{root}: variant {name!r} trains "
+                    f"{_differences(trained, presets[name], 'here', 'elsewhere')}"
+                )
     swept = {root for root, _ in plans}
 
     def add(entry: Entry) -> None:
@@ -149,14 +157,19 @@ def pool(roots: Sequence[Path]) -> Pool:
 
     for root in roots:
         if _is_record(root):
-            for entry in _record_entries(root, first, variants):
+            for entry in _record_entries(root, first, variants, presets):
                 add(entry)
         elif root in swept:
             for trial in load_plan(root).trials:
                 add(Entry(root, trial))
         else:
-            add(Entry(root, _trial_of_run(root, first, variants), standalone=True))
-    return Pool(tuple(roots), first.preset, variants, tuple(entries), first.test_episodes)
+            add(Entry(root, _trial_of_run(root, first, variants, presets), standalone=True))
+    return Pool(tuple(roots), first.preset, variants, tuple(entries), first.test_episodes, presets)
+
+
+def _differences(a: TrainPreset, b: TrainPreset, name_a: str, name_b: str) -> str:
+    x, y = a.to_dict(), b.to_dict()
+    return ", ".join(f"{k} ({name_a} {x[k]!r}, {name_b} {y[k]!r})" for k in x if x[k] != y[k])
 
 
 def _is_record(path: Path) -> bool:
@@ -164,7 +177,10 @@ def _is_record(path: Path) -> bool:
 
 
 def _record_entries(
-    path: Path, plan: SweepPlan, variants: dict[str, dict[str, Any]]
+    path: Path,
+    plan: SweepPlan,
+    variants: dict[str, dict[str, Any]],
+    presets: dict[str, TrainPreset],
 ) -> list[Entry]:
     """The trials of a score record, checked against the pooled sweeps: the same preset for
     each variant (field for field), the same test episodes; its variants join ``variants``."""
@@ -185,15 +201,15 @@ def _record_entries(
     try:
         for name, listed in data["variants"].items():
             changes = from_json(listed)
-            wanted = get_preset(plan.preset).replace(**changes)
+            wanted = presets.get(name) or plan.base_preset.replace(**changes)
             recorded = TrainPreset.from_dict(data["presets"][name])
             if recorded != wanted:
-                a, b = recorded.to_dict(), wanted.to_dict()
-                differ = [f"{k} (record {a[k]!r}, now {b[k]!r})" for k in b if a[k] != b[k]]
                 raise ValueError(
-                    f"{path}: variant {name!r} was trained with another preset than "
-                    f"{plan.preset!r} with {listed} gives now: {', '.join(differ[:4])}"
+                    f"{path}: variant {name!r} was trained with another preset than the "
+                    f"pooled sweeps' {plan.preset!r} with {listed}: "
+                    f"{_differences(recorded, wanted, 'record', 'sweeps')}"
                 )
+            presets.setdefault(name, recorded)
             if variants.setdefault(name, changes) != changes:
                 raise ValueError(
                     f"{path}: variant {name!r} changes {changes}, elsewhere {variants[name]}"
@@ -220,7 +236,12 @@ def _record_entries(
     return entries
 
 
-def _trial_of_run(run: Path, plan: SweepPlan, variants: dict[str, dict[str, Any]]) -> Trial:
+def _trial_of_run(
+    run: Path,
+    plan: SweepPlan,
+    variants: dict[str, dict[str, Any]],
+    presets: dict[str, TrainPreset],
+) -> Trial:
     """The trial an ``npprl train`` run folder counts as: the variant whose preset (the pooled
     sweeps' preset with the variant's changes) equals the one in its config.toml."""
     path = run / "config.toml"
@@ -233,8 +254,8 @@ def _trial_of_run(run: Path, plan: SweepPlan, variants: dict[str, dict[str, Any]
     if not isinstance(seed, int) or isinstance(seed, bool):
         raise ValueError(f"{path}: seed {seed!r} is not an integer")
     nearest: tuple[int, str, list[str]] | None = None
-    for name, changes in variants.items():
-        wanted = get_preset(plan.preset).replace(**changes)
+    for name, wanted in presets.items():
+        changes = variants[name]
         if trained == wanted:
             data = read_json_object(run / "eval.json")
             episodes = None if data is None else data.get("test", {}).get("episodes")
@@ -599,9 +620,7 @@ def write_report(
         "sweeps": [str(r) for r in sweep.roots],
         "preset": sweep.preset,
         "variants": {v: jsonable(c) for v, c in sweep.variants.items()},
-        "presets": {
-            v: get_preset(sweep.preset).replace(**c).to_dict() for v, c in sweep.variants.items()
-        },
+        "presets": {v: sweep.presets[v].to_dict() for v in sweep.variants},
         "test_episodes": sweep.test_episodes,
         "suites": suites,
         "episodes": episodes,
