@@ -161,3 +161,16 @@ def test_a_resume_after_the_preset_changed_trains_what_was_planned(
     # other options are still refused, and nothing is trained
     assert main(["sweep", "--seeds", "0-2", "--her", "off", "--out", str(out), "--resume"]) == 2
     assert len(ran) == 1
+
+
+def test_version_1_fast_is_the_preset_npprl_0_4_recorded() -> None:
+    """V1_PRESETS is derived from today's fast; the record of npprl 0.4's HER-future sweep
+    holds that preset as it was, field for field: a later change to fast that forgets to
+    keep version-1 plans' meaning fails here."""
+    import json
+
+    from npprl.agents.presets import TrainPreset
+
+    record = Path(__file__).parents[2] / "docs" / "records" / "her-future-0.4.json"
+    recorded = TrainPreset.from_dict(json.loads(record.read_text())["presets"]["her-future"])
+    assert plans.V1_PRESETS["fast"] == recorded
