@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
@@ -23,15 +25,25 @@ def test_every_relative_link_resolves_inside_the_repository() -> None:
     assert checked >= 10  # the pattern still finds the docs' links
 
 
-def test_the_her_future_score_record_holds_the_ten_seed_table() -> None:
-    """docs/records/her-future-0.4.json (the record sweep-report pools in place of run folders
-    that are gone) has the scores docs/results.md's runs-0.4 table shows, cell for cell."""
+@pytest.mark.parametrize(
+    ("record_file", "variant", "section"),
+    [
+        ("her-future-0.4.json", "her-future", "runs-0.4"),
+        ("wide-paper.json", "task-wide_her-paper", "runs-0.5"),
+    ],
+)
+def test_a_score_record_holds_its_ten_seed_table(
+    record_file: str, variant: str, section: str
+) -> None:
+    """A score record in docs/records (what sweep-report pools in place of run folders that
+    may be gone) has the scores docs/results.md's table of those runs shows, cell for cell:
+    the sweep's own evaluation and ``make evaluate`` on the same seeds agree."""
     import json
 
-    record = json.loads((ROOT / "docs" / "records" / "her-future-0.4.json").read_text())
-    scores = record["scores"]["her-future"]
+    record = json.loads((ROOT / "docs" / "records" / record_file).read_text())
+    scores = record["scores"][variant]
     text = (ROOT / "docs" / "results.md").read_text()
-    block = text[text.index("<!-- begin:runs-0.4 -->") : text.index("<!-- end:runs-0.4 -->")]
+    block = text[text.index(f"<!-- begin:{section} -->") : text.index(f"<!-- end:{section} -->")]
     rows = [
         [c.strip() for c in r.strip("|").split("|")] for r in block.splitlines() if r[:2] == "| "
     ]
