@@ -148,3 +148,14 @@ def test_every_preset_field_has_a_documented_typed_flag() -> None:
     }
     assert _preset_changes(parser.parse_args([])) == {}
     assert FAST.replace(**_preset_changes(args)).actor_net == (64, 32)
+
+
+def test_the_preset_task_names_are_the_tasks_the_environment_draws() -> None:
+    """presets.TaskName is a Literal (the type checker and the CLI's choices need one) that
+    repeats envs.tasks.TASKS: a task added to one and not the other fails here."""
+    from typing import get_args
+
+    from npprl.agents.presets import TaskName
+    from npprl.envs.tasks import TASKS
+
+    assert get_args(TaskName) == TASKS
