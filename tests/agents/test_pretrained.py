@@ -70,7 +70,8 @@ def test_model_card_states_what_the_shipped_card_says() -> None:
     assert f"{card['train_wall_s'] / 60:.1f} min" in text
     assert f"{card['test']['success_rate']:.0%} success" in text
     assert f"{card['test']['violation_rate']:.0%} violations" in text
-    assert f"{card['best_validation_success']:.0%})" in text
+    best, n = card["best_validation_success"], card["preset"]["eval_episodes"]
+    assert f"{round(best * n)} of {n} ({best:.0%})" in text  # e.g. "30 of 30 (100%)"
     assert f"{card['preset']['total_timesteps']:,} transitions" in text
     params = sum(
         p.numel() for n, p in load_pretrained().actor.named_parameters() if "log_std" not in n
