@@ -134,6 +134,10 @@ def test_a_version_1_plan_means_the_presets_of_its_time(tmp_path: Path) -> None:
     assert loaded.base_preset == FAST.replace(her="future", task="whole")
     assert by_variant["her-paper"] == FAST.replace(task="whole")
     assert by_variant["task-wide_her-paper"] == FAST
+    data = {**_version_1(plans.SweepPlan("fast", (0,), {"base": {}}, 10, 1)), "preset": "mine"}
+    (tmp_path / "sweep.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="version 1, preset 'mine': its presets were fast, paper"):
+        plans.load_plan(tmp_path)
 
 
 def test_a_resume_after_the_preset_changed_trains_what_was_planned(

@@ -33,6 +33,14 @@ def portable(command: str, base: Path) -> str:
     return command.replace(str(base.resolve()) + os.sep, "")
 
 
+def _copy_json(source: Path, target: Path, key: str, base: Path) -> None:
+    """``source`` to ``target``, its path field ``key`` made portable relative to ``base``."""
+    data = json.loads(source.read_text())
+    if isinstance(data.get(key), str):
+        data[key] = portable(data[key], base)
+    target.write_text(json.dumps(data, indent=2) + "\n")
+
+
 def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
     """Copy ``run``'s actor into the package as ``name``; paths relative to ``base`` (cwd)."""
     base = Path.cwd() if base is None else base
@@ -48,21 +56,15 @@ def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
-    actor_card = json.loads((actor / "actor.json").read_text())
-    if isinstance(actor_card.get("command"), str):
-        actor_card["command"] = portable(actor_card["command"], base)
-    (target / "actor.json").write_text(json.dumps(actor_card, indent=2) + "\n")
+    _copy_json(actor / "actor.json", target / "actor.json", "command", base)
     export(ActorPolicy.load(target), target / "actor.onnx")
     for file in ("values.json", "values.pt"):  # the value split (npprl fit-values), if fitted
-        if (actor / file).exists():
-            shutil.copy2(actor / file, target / file)
-        else:  # never leave another agent's split beside this one
+        if not (actor / file).exists():  # never leave another agent's split beside this one
             (target / file).unlink(missing_ok=True)
-    if (target / "values.json").exists():  # it names the run it was fitted on
-        values = json.loads((target / "values.json").read_text())
-        if isinstance(values.get("run"), str):
-            values["run"] = portable(values["run"], base)
-        (target / "values.json").write_text(json.dumps(values, indent=2) + "\n")
+        elif file == "values.json":  # it names the run it was fitted on
+            _copy_json(actor / file, target / file, "run", base)
+        else:
+            shutil.copy2(actor / file, target / file)
     evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
     with (run / "config.toml").open("rb") as fh:
         config = tomllib.load(fh)

@@ -76,7 +76,7 @@ class SweepPlan:
         ]
 
     def preset_for(self, trial: Trial) -> TrainPreset:
-        return self.base_preset.replace(**trial.changes)
+        return self.variant_preset(trial.variant)
 
     def variant_preset(self, name: str) -> TrainPreset:
         return self.base_preset.replace(**self.variants[name])
@@ -102,7 +102,12 @@ class SweepPlan:
         preset = str(data["preset"])
         if version == PLAN_VERSION:
             base = TrainPreset.from_dict(data["base"])
-        elif version == 1 and preset in V1_PRESETS:
+        elif version == 1:
+            if preset not in V1_PRESETS:
+                known = ", ".join(V1_PRESETS)
+                raise ValueError(
+                    f"sweep.json version 1, preset {preset!r}: its presets were {known}"
+                )
             base = V1_PRESETS[preset]
         else:
             raise ValueError(f"sweep.json version {version!r}: need {PLAN_VERSION} (or 1)")

@@ -141,7 +141,7 @@ def pool(roots: Sequence[Path]) -> Pool:
             if presets.setdefault(name, trained) != trained:  # the preset changed between
                 raise ValueError(  # the two plans (a version-2 plan keeps its whole preset)
                     f"{root}: variant {name!r} trains "
-                    f"{_differences(trained, presets[name], 'here', 'elsewhere')}"
+                    f"{', '.join(_differences(trained, presets[name], 'here', 'elsewhere'))}"
                 )
     swept = {root for root, _ in plans}
 
@@ -167,9 +167,10 @@ def pool(roots: Sequence[Path]) -> Pool:
     return Pool(tuple(roots), first.preset, variants, tuple(entries), first.test_episodes, presets)
 
 
-def _differences(a: TrainPreset, b: TrainPreset, name_a: str, name_b: str) -> str:
+def _differences(a: TrainPreset, b: TrainPreset, name_a: str, name_b: str) -> list[str]:
+    """The fields where ``a`` and ``b`` differ, each with both values."""
     x, y = a.to_dict(), b.to_dict()
-    return ", ".join(f"{k} ({name_a} {x[k]!r}, {name_b} {y[k]!r})" for k in x if x[k] != y[k])
+    return [f"{k} ({name_a} {x[k]!r}, {name_b} {y[k]!r})" for k in x if x[k] != y[k]]
 
 
 def _is_record(path: Path) -> bool:
@@ -207,7 +208,7 @@ def _record_entries(
                 raise ValueError(
                     f"{path}: variant {name!r} was trained with another preset than the "
                     f"pooled sweeps' {plan.preset!r} with {listed}: "
-                    f"{_differences(recorded, wanted, 'record', 'sweeps')}"
+                    f"{', '.join(_differences(recorded, wanted, 'record', 'sweeps'))}"
                 )
             presets.setdefault(name, recorded)
             if variants.setdefault(name, changes) != changes:
@@ -265,8 +266,7 @@ def _trial_of_run(
                     f"{plan.test_episodes}; it cannot count as {name} seed {seed}"
                 )
             return Trial(f"{name}-seed{seed}", name, seed, changes)
-        a, b = trained.to_dict(), wanted.to_dict()
-        differ = [f"{k} (run {a.get(k)!r}, {name} {b.get(k)!r})" for k in b if a.get(k) != b[k]]
+        differ = _differences(trained, wanted, "run", name)
         if nearest is None or len(differ) < nearest[0]:
             nearest = (len(differ), name, differ)
     assert nearest is not None
