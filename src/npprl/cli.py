@@ -676,7 +676,8 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         metavar="G",
         help="move each device only G (0.01-1) of the way to its command per decision "
-        "(npprl.control.command; before the shield)",
+        "(npprl.control.command; before the shield; on top of an agent's own filter, "
+        "if it was trained with --command-gain)",
     )
     e.set_defaults(func=_evaluate)
     x = sub.add_parser(

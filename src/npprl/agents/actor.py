@@ -15,7 +15,8 @@ from numpy.typing import NDArray
 from torch import nn
 
 from npprl.deploy import CardPolicy, env_kwargs
-from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
+from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
+from npprl.envs.mdp import GAIN_RANGE, GOAL_HALF_RANGE, TOLERANCE, check_gain
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
 DEVIATION_CLIP = 10.0
@@ -62,16 +63,71 @@ def goal_mlp(observation_dim: int, hidden: list[int]) -> tuple[nn.Sequential, in
     return nn.Sequential(*layers), width
 
 
-class GoalActor(nn.Module):
-    """The SAC actor's deterministic path: deviation features -> MLP -> tanh(mean)."""
+def command_of(card: dict[str, Any]) -> tuple[float, int | None]:
+    """(command gain, first device-position column of the observation) of an actor card:
+    (1.0, None) for an actor without a command filter (cards before npprl 0.6 have no
+    ``command_gain``). A gain outside ``GAIN_RANGE``, or one below 1 on an actor that does
+    not observe its devices, is a ValueError naming it."""
+    raw = card.get("command_gain", 1.0)
+    if isinstance(raw, bool) or not isinstance(raw, int | float):
+        raise ValueError(f"command_gain = {raw!r}: must be a number in {list(GAIN_RANGE)}")
+    gain = check_gain(raw)
+    if gain == 1.0:
+        return 1.0, None
+    names = HeatupConfig(**env_kwargs(card)).observation_names
+    if DEVICE_FEATURES[0] not in names:
+        raise ValueError(
+            f"command_gain = {gain} needs an actor that observes its devices "
+            "(observe_devices = true)"
+        )
+    return gain, names.index(DEVICE_FEATURES[0])
 
-    def __init__(self, observation_dim: int, hidden: list[int], action_dim: int = 5) -> None:
+
+class GoalActor(nn.Module):
+    """The SAC actor's deterministic path: deviation features -> MLP -> tanh(mean), then the
+    agent's command filter (``command_gain`` < 1: each device moves that fraction of the way
+    from the position it observes towards tanh(mean); npprl.envs.mdp.filtered)."""
+
+    def __init__(
+        self,
+        observation_dim: int,
+        hidden: list[int],
+        action_dim: int = 5,
+        command_gain: float = 1.0,
+        device_column: int | None = None,
+    ) -> None:
         super().__init__()
         self.latent, width = goal_mlp(observation_dim, hidden)
         self.mu = nn.Linear(width, action_dim)
         self.log_std = nn.Linear(width, action_dim)
         self.scale: th.Tensor
         self.register_buffer("scale", th.as_tensor(GOAL_HALF_RANGE / TOLERANCE, dtype=th.float32))
+        if command_gain < 1.0 and device_column is None:
+            raise ValueError(f"command_gain = {command_gain} needs the device positions' column")
+        self.command_gain = float(command_gain)
+        self.device_column = device_column
+
+    def command(self, action: th.Tensor, obs: th.Tensor) -> th.Tensor:
+        """``action`` (n, 5) after the command filter, from the positions in ``obs``."""
+        if self.command_gain >= 1.0 or self.device_column is None:
+            return action
+        c = self.device_column
+        here = 2.0 * obs[:, c : c + action.shape[1]] - 1.0
+        return here + self.command_gain * (th.clamp(action, -1.0, 1.0) - here)
+
+    def action(
+        self,
+        obs: th.Tensor,
+        achieved: th.Tensor,
+        desired: th.Tensor,
+        noise: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """The action the agent takes: tanh(mean), or tanh(mean + noise x std) with
+        ``noise``, through the command filter."""
+        mean, log_std = self(obs, achieved, desired)
+        if noise is not None:
+            mean = mean + noise * log_std.exp()
+        return self.command(th.tanh(mean), obs)
 
     def features(self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
         return goal_features(obs, achieved, desired, self.scale)
@@ -129,12 +185,12 @@ class ActorPolicy(CardPolicy):
             for k in ("observation", "achieved_goal", "desired_goal")
         ]
         with th.no_grad():
-            mean, log_std = self.actor(*tensors)
-            if deterministic:
-                action = th.tanh(mean)
-            else:
-                noise = th.randn(mean.shape, generator=self._rng)
-                action = th.tanh(mean + noise * log_std.exp())
+            noise = None
+            if not deterministic:
+                shape = (tensors[0].shape[0], self.actor.mu.out_features)
+                noise = th.randn(shape, generator=self._rng)
+            obs_t, achieved, desired = tensors
+            action = self.actor.action(obs_t, achieved, desired, noise=noise)
         out = action.numpy().astype(np.float32)
         return (out[0] if single else out), None
 
@@ -150,11 +206,12 @@ class ActorPolicy(CardPolicy):
             card = json.loads((directory / "actor.json").read_text())
             observation_dim, hidden = check_architecture(card["observation_dim"], card["hidden"])
             env_kwargs(card)
+            command = command_of(card)
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
                 f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"
             ) from None
-        actor = GoalActor(observation_dim, hidden)
+        actor = GoalActor(observation_dim, hidden, 5, *command)
         load_state(
             actor, directory / "actor.pt", "the weights of the actor that actor.json describes"
         )
@@ -166,7 +223,7 @@ class ActorPolicy(CardPolicy):
         sb3_actor = model.policy.actor
         hidden = [m.out_features for m in sb3_actor.latent_pi if isinstance(m, nn.Linear)]
         obs_dim = sb3_actor.features_extractor.features_dim - 9
-        actor = GoalActor(obs_dim, hidden)
+        actor = GoalActor(obs_dim, hidden, 5, *command_of(card))
         actor.latent.load_state_dict(sb3_actor.latent_pi.state_dict())
         actor.mu.load_state_dict(sb3_actor.mu.state_dict())
         actor.log_std.load_state_dict(sb3_actor.log_std.state_dict())

@@ -8,9 +8,10 @@ about it depends on a torch exporter's version): the goal-deviation features of
 ``npprl.agents.actor.goal_features``, the MLP (Gemm + Relu), and ``tanh`` of the mean, the
 action ``predict(obs, deterministic=True)`` gives. Inputs ``observation`` (N, d),
 ``achieved_goal`` (N, 3) and ``desired_goal`` (N, 3), float32, any batch size N; output
-``action`` (N, 5) in [-1, 1]. The actor's card (``actor.json``) rides along as metadata
-(``npprl.card``), so the file alone says which environment it needs; ``npprl.deploy`` runs it
-with onnxruntime. Needs the ``onnx`` extra (``pip install -e ".[onnx]"``).
+``action`` (N, 5) in [-1, 1] (after the agent's command filter, for an actor that has one).
+The actor's card (``actor.json``) rides along as metadata (``npprl.card``), so the file alone
+says which environment it needs; ``npprl.deploy`` runs it with onnxruntime. Needs the
+``onnx`` extra (``pip install -e ".[onnx]"``).
 """
 
 from __future__ import annotations
@@ -76,7 +77,32 @@ def to_onnx(policy: ActorPolicy) -> Any:
         if not last:
             nodes.append(helper.make_node("Relu", [out], [f"x{j + 1}"]))
             x = f"x{j + 1}"
-    nodes.append(helper.make_node("Tanh", ["mean"], [OUTPUT]))
+    gain = actor.command_gain
+    if actor.device_column is None or gain >= 1.0:
+        nodes.append(helper.make_node("Tanh", ["mean"], [OUTPUT]))
+    else:  # the agent's command filter, as GoalActor.command
+        c = actor.device_column
+        inits += [
+            numpy_helper.from_array(np.array([c], np.int64), "device_start"),
+            numpy_helper.from_array(np.array([c + 5], np.int64), "device_end"),
+            numpy_helper.from_array(np.array([1], np.int64), "column_axis"),
+            numpy_helper.from_array(np.array(2.0, f32), "two"),
+            numpy_helper.from_array(np.array(1.0, f32), "one"),
+            numpy_helper.from_array(np.array(-1.0, f32), "minus_one"),
+            numpy_helper.from_array(np.array(gain, f32), "command_gain"),
+        ]
+        nodes += [
+            helper.make_node("Tanh", ["mean"], ["asked"]),
+            helper.make_node(
+                "Slice", ["observation", "device_start", "device_end", "column_axis"], ["pos"]
+            ),
+            helper.make_node("Mul", ["pos", "two"], ["pos2"]),
+            helper.make_node("Sub", ["pos2", "one"], ["here"]),
+            helper.make_node("Clip", ["asked", "minus_one", "one"], ["asked_clipped"]),
+            helper.make_node("Sub", ["asked_clipped", "here"], ["step_asked"]),
+            helper.make_node("Mul", ["step_asked", "command_gain"], ["step_taken"]),
+            helper.make_node("Add", ["here", "step_taken"], [OUTPUT]),
+        ]
     inputs = [
         helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", width])
         for name, width in zip(INPUTS, (obs_dim, 3, 3), strict=True)
@@ -87,7 +113,8 @@ def to_onnx(policy: ActorPolicy) -> Any:
         graph,
         opset_imports=[helper.make_opsetid("", OPSET)],
         producer_name="npprl",
-        doc_string="npprl actor: deterministic action tanh(mean) of a SAC+HER policy",
+        doc_string="npprl actor: deterministic action tanh(mean) of a SAC+HER policy"
+        + ("" if actor.command_gain >= 1.0 else f", through its command filter (gain {gain})"),
     )
     model.ir_version = 8  # readable by onnxruntime >= 1.10
     helper.set_model_props(model, {CARD_KEY: json.dumps(policy.card, sort_keys=True)})

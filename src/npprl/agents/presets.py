@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal, Self, get_args
 
+from npprl.envs.mdp import GAIN_RANGE
 from npprl.registration import MAX_EPISODE_STEPS
 
 HerMode = Literal["future", "paper", "off"]
@@ -78,6 +79,10 @@ class TrainPreset:
     observe_rate_limit: bool = False
     """Append the margin to the episode's heat-up-rate limit to the observation (the whole
     task puts a limit on some of its episodes)."""
+    command_gain: float = 1.0
+    """Part of the agent: each decision moves every device only this fraction of the way
+    from where it is to where the actor asks (npprl.control.command); 1: no filter. Trained
+    with it in the loop and kept in actor.json, so every deployment applies it."""
 
     def __post_init__(self) -> None:
         self._check_types()
@@ -116,6 +121,17 @@ class TrainPreset:
                 f"preset {self.name}: learning_starts = {self.learning_starts} must exceed "
                 f"n_envs x {MAX_EPISODE_STEPS} = {self.n_envs * MAX_EPISODE_STEPS} with HER "
                 "(it samples only from finished episodes)"
+            )
+        if not GAIN_RANGE[0] <= self.command_gain <= GAIN_RANGE[1]:
+            raise ValueError(
+                f"preset {self.name}: command_gain = {self.command_gain} must be in "
+                f"[{GAIN_RANGE[0]}, {GAIN_RANGE[1]}]"
+            )
+        if self.command_gain < 1.0 and not self.observe_devices:
+            raise ValueError(
+                f"preset {self.name}: command_gain = {self.command_gain} needs "
+                "observe_devices = true (the filter starts from the device positions the "
+                "agent observes)"
             )
         if not (self.ent_coef == "auto" or self.ent_coef.startswith("auto_")):
             raise ValueError(

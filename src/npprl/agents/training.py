@@ -29,14 +29,16 @@ from tqdm import tqdm
 
 import npprl
 from npprl.agents import checkpoints
-from npprl.agents.actor import ActorPolicy
+from npprl.agents.actor import ActorPolicy, command_of
 from npprl.agents.buffers import NpprlHerReplayBuffer, PaperHerReplayBuffer
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
 from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs import mdp
+from npprl.envs.mdp import filtered
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.files import replace_atomically, write_text_atomically
+from npprl.plant import DEVICES
 from npprl.protocol import TEST_SEED, VALIDATION_SEED
 
 CHECKPOINT_EVERY_S = 600.0
@@ -143,6 +145,16 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
     )
 
 
+def actor_card(preset: TrainPreset) -> dict[str, Any]:
+    """What the actor of a run of ``preset`` needs to know of it to act: its observation
+    layout and its command filter (left out at gain 1, as actors before npprl 0.6 have it)."""
+    return {
+        "observe_devices": preset.observe_devices,
+        "observe_rate_limit": preset.observe_rate_limit,
+        **({} if preset.command_gain == 1.0 else {"command_gain": preset.command_gain}),
+    }
+
+
 def validation_episodes(n: int) -> list[int]:
     return [VALIDATION_SEED + k for k in range(n)]
 
@@ -151,9 +163,13 @@ def evaluate_model(model: SAC, seeds: list[int], preset: TrainPreset) -> dict[st
     """Deterministic episodes of the preset's task (paper-heatup's distribution for
     'paper') at the given seeds, observed as the preset's agent observes."""
 
+    gain, column = command_of(actor_card(preset))
+
     def controller(obs: dict[str, np.ndarray]) -> np.ndarray:
         action, _ = model.predict(obs, deterministic=True)
-        return action
+        if column is None:
+            return action
+        return filtered(action, obs["observation"][:, column : column + len(DEVICES)], gain)
 
     return summarize(
         run_episodes(
@@ -449,6 +465,7 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         observe_rate_limit=preset.observe_rate_limit,
         task=preset.task,
         reward=preset.reward,
+        command_gain=preset.command_gain,
     )
     env.seed(seed)
     state = RunState()
@@ -546,8 +563,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
         "preset": preset.name,
         "seed": session.seed,
         "timesteps": state.best_timesteps or model.num_timesteps,
-        "observe_devices": preset.observe_devices,
-        "observe_rate_limit": preset.observe_rate_limit,
+        **actor_card(preset),
         "command": " ".join(session.command),
         "train_wall_s": state.wall_s,
     }

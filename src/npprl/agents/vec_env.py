@@ -3,9 +3,12 @@
 ``SB3HeatupVecEnv`` steps N plants in one call (``npprl.envs.vector.HeatupBatch``) with SB3's
 same-step autoreset: ``terminal_observation`` and ``TimeLimit.truncated`` in the infos of an
 episode that ended. Sub-environment i reset with seed s runs exactly the episodes of
-``gymnasium.make("npprl/Heatup-v1")`` reset with s + i. (The Gymnasium ``VectorEnv`` is
-``npprl.envs.vector.HeatupVectorEnv``; this adapter lives with the agents so that
-``npprl.envs`` does not import SB3.)
+``gymnasium.make("npprl/Heatup-v1")`` reset with s + i. With ``command_gain`` < 1 the
+agent's command filter (npprl.envs.mdp.filtered, from the device positions it
+observes) stands between the actions SAC samples and the plants: SAC learns the raw actions,
+which the saved actor filters the same way (npprl.agents.actor.GoalActor.command). (The
+Gymnasium ``VectorEnv`` is ``npprl.envs.vector.HeatupVectorEnv``; this adapter lives with the
+agents so that ``npprl.envs`` does not import SB3.)
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
 from npprl.envs.heatup import ACTION_SPACE, observation_space
+from npprl.envs.mdp import check_gain, filtered
 from npprl.envs.vector import HeatupBatch
 from npprl.plant import PlantParams
 
@@ -43,7 +47,14 @@ class SB3HeatupVecEnv(VecEnv):
         task: str = "paper",
         reward: str = "paper",
         observe_rate_limit: bool = False,
+        command_gain: float = 1.0,
     ) -> None:
+        self.command_gain = check_gain(command_gain)
+        if self.command_gain < 1.0 and not observe_devices:
+            raise ValueError(
+                f"command_gain = {command_gain} needs observe_devices=True (the agent's "
+                "filter starts from the positions it observes)"
+            )
         self._batch = HeatupBatch(
             num_envs,
             max_episode_steps,
@@ -78,7 +89,11 @@ class SB3HeatupVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
-        result = self._batch.step(self._actions)
+        actions: NDArray[np.floating[Any]] = self._actions
+        if self.command_gain < 1.0:  # the positions the agent observed, as it observes them
+            observed = self.core.plant.devices.astype(np.float32)
+            actions = filtered(np.asarray(actions, dtype=np.float32), observed, self.command_gain)
+        result = self._batch.step(actions)
         self._actions = None
         reward, truncated = result.reward, result.truncated
         obs = result.reading.observation()

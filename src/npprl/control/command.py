@@ -11,8 +11,12 @@ back and forth; the filter low-passes its commands with a time constant of about
 pressure and level, hours for temperature). It reads the devices' true positions from the
 plant (the agent's observation carries them too), so it is the same for every controller
 and needs no state of its own: the same observation and plant give the same command.
-``gain`` 1 is the controller unchanged. It is a deployment option: an agent trained without
-it has not learnt the slower devices it makes (docs/results.md measures what it does).
+``gain`` 1 is the controller unchanged. Here it is a deployment option, put in front of any
+controller (an agent trained without it has not learnt the slower devices it makes;
+docs/results.md measures what it does). An agent can also be trained with it in the loop
+(preset ``command_gain``): then the filter is part of the agent, kept in its actor.json and
+applied by the actor itself from the positions it observes (``GoalActor.command``), so
+``--command-gain`` here would filter it a second time.
 """
 
 from __future__ import annotations
@@ -20,29 +24,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
+from npprl.envs.mdp import GAIN_RANGE, check_gain, filtered
 from npprl.envs.rollout import ActionFilter
-
-GAIN_RANGE = (0.01, 1.0)
-"""Allowed gains (a gain of 0 would never move a device)."""
-
-
-def check_gain(gain: float) -> float:
-    """``gain`` as a float in GAIN_RANGE, or a ValueError naming it and the range."""
-    return mdp.number_in("command gain", gain, *GAIN_RANGE)
-
-
-def filtered(
-    actions: NDArray[np.float32], positions: NDArray[np.float64], gain: float
-) -> NDArray[np.float32]:
-    """(n, 5) actions in [−1, 1] moved ``gain`` of the way from the (n, 5) device positions
-    in [0, 1] (as actions: 2 p − 1) towards them."""
-    here = mdp.actions_from_setpoints(positions)
-    out: NDArray[np.float32] = (here + np.float32(gain) * (np.clip(actions, -1, 1) - here)).astype(
-        np.float32
-    )
-    return out
 
 
 def command_filter(gain: float) -> ActionFilter:

@@ -61,6 +61,28 @@ def actions_from_setpoints(setpoints: ArrayLike) -> NDArray[np.float32]:
     return (2.0 * np.asarray(setpoints) - 1.0).astype(np.float32)
 
 
+GAIN_RANGE = (0.01, 1.0)
+"""Allowed gains of the command filter (npprl.control.command; a gain of 0 would never
+move a device)."""
+
+
+def check_gain(gain: float) -> float:
+    """``gain`` as a float in GAIN_RANGE, or a ValueError naming it and the range."""
+    return number_in("command gain", gain, *GAIN_RANGE)
+
+
+def filtered(
+    actions: NDArray[np.float32], positions: NDArray[np.floating[Any]], gain: float
+) -> NDArray[np.float32]:
+    """(n, 5) actions in [−1, 1] moved ``gain`` of the way from the (n, 5) device positions
+    in [0, 1] (as actions: 2 p − 1, in the positions' precision) towards them."""
+    here = actions_from_setpoints(positions)
+    out: NDArray[np.float32] = (here + np.float32(gain) * (np.clip(actions, -1, 1) - here)).astype(
+        np.float32
+    )
+    return out
+
+
 FEATURES = (
     "pressure_change",
     "level_change",

@@ -138,8 +138,7 @@ def attribute(
     actor = copy.deepcopy(policy.actor).double()  # in float64: the agent's own is untouched
 
     def action(obs: th.Tensor, achieved: th.Tensor, deviation: th.Tensor) -> th.Tensor:
-        mean, _ = actor(obs, achieved, achieved + deviation)
-        return th.tanh(mean)
+        return actor.action(obs, achieved, achieved + deviation)
 
     inputs = _inputs(observation)
     n = inputs[0].shape[0]
