@@ -72,3 +72,25 @@ def test_her_relabelling_gives_the_reward_the_env_gave() -> None:
 def test_bad_reward_is_refused_by_name() -> None:
     with pytest.raises(ValueError, match=r"reward = 'quiet': use one of \['paper', 'operator'\]"):
         make(reward="quiet")
+
+
+def test_the_device_cost_weight_scales_travel_and_reversals_and_her_keeps_it() -> None:
+    one = _core("operator")
+    heavy = HeatupCore(1, HeatupConfig(reward="operator", device_cost_weight=10.0))
+    heavy.reset_one(0, np.random.default_rng(0), {"initial_condition": "paper-50"})
+    rng = np.random.default_rng(3)
+    for _ in range(6):  # random moves: travel and reversals both
+        a = rng.uniform(-1, 1, (1, 5))
+        r_one, r_heavy = one.step(a).reward[0], heavy.step(a).reward[0]
+        cost = one.infos()[0]["device_cost"]
+        assert heavy.infos()[0]["device_cost"] == pytest.approx(10.0 * cost, rel=1e-12)
+        assert r_heavy == pytest.approx(r_one - 9.0 * cost, abs=1e-9)
+    env = make(reward="operator", observe_devices=True, device_cost_weight=10.0)
+    obs, _ = env.reset(seed=5)
+    obs, reward, *_, info = env.step(rng.uniform(-1, 1, 5))
+    assert float(mdp.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)) == (
+        pytest.approx(reward, abs=1e-9)
+    )
+    for bad in (-1.0, 101.0, float("nan")):
+        with pytest.raises(ValueError, match="device_cost_weight"):
+            make(reward="operator", device_cost_weight=bad)

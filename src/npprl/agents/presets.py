@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal, Self, get_args
 
+from npprl.envs.core import DEVICE_COST_WEIGHT_RANGE
 from npprl.envs.mdp import GAIN_RANGE
 from npprl.registration import MAX_EPISODE_STEPS
 
@@ -79,6 +80,8 @@ class TrainPreset:
     observe_rate_limit: bool = False
     """Append the margin to the episode's heat-up-rate limit to the observation (the whole
     task puts a limit on some of its episodes)."""
+    device_cost_weight: float = 1.0
+    """The operator reward's device cost (travel and reversals) times this (0-100)."""
     command_gain: float = 1.0
     """Part of the agent: each decision moves every device only this fraction of the way
     from where it is to where the actor asks (npprl.control.command); 1: no filter. Trained
@@ -126,6 +129,12 @@ class TrainPreset:
             raise ValueError(
                 f"preset {self.name}: command_gain = {self.command_gain} must be in "
                 f"[{GAIN_RANGE[0]}, {GAIN_RANGE[1]}]"
+            )
+        lo, hi = DEVICE_COST_WEIGHT_RANGE
+        if not lo <= self.device_cost_weight <= hi:
+            raise ValueError(
+                f"preset {self.name}: device_cost_weight = {self.device_cost_weight} must be "
+                f"in [{lo}, {hi}]"
             )
         if self.command_gain < 1.0 and not self.observe_devices:
             raise ValueError(

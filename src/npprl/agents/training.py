@@ -466,6 +466,7 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         task=preset.task,
         reward=preset.reward,
         command_gain=preset.command_gain,
+        device_cost_weight=preset.device_cost_weight,
     )
     env.seed(seed)
     state = RunState()

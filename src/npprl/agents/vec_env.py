@@ -48,6 +48,7 @@ class SB3HeatupVecEnv(VecEnv):
         reward: str = "paper",
         observe_rate_limit: bool = False,
         command_gain: float = 1.0,
+        device_cost_weight: float = 1.0,
     ) -> None:
         self.command_gain = check_gain(command_gain)
         if self.command_gain < 1.0 and not observe_devices:
@@ -65,6 +66,7 @@ class SB3HeatupVecEnv(VecEnv):
             task,
             reward,
             observe_rate_limit,
+            device_cost_weight,
         )
         self.render_mode = None
         self._actions: NDArray[np.float64] | None = None

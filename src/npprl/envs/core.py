@@ -76,11 +76,15 @@ class HeatupConfig:
     task: str = "paper"
     """What an episode reset without options draws (``npprl.envs.tasks``): 'paper' (the
     paper's snapshots and target ranges) or 'whole' (the whole reachable task)."""
+    device_cost_weight: float = 1.0
+    """The operator reward's device cost is ``mdp.device_cost`` times this (travel and
+    reversals alike; in ``DEVICE_COST_WEIGHT_RANGE``); the paper reward ignores it."""
 
     def __post_init__(self) -> None:
         tasks.check(self.task)
         if self.reward not in mdp.REWARDS:
             raise ValueError(f"reward = {self.reward!r}: use one of {list(mdp.REWARDS)}")
+        mdp.number_in("device_cost_weight", self.device_cost_weight, *DEVICE_COST_WEIGHT_RANGE)
         limit = self.heatup_rate_limit_c_per_h
         if limit is not None:
             mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
@@ -100,6 +104,9 @@ class HeatupConfig:
         return len(self.observation_names)
 
 
+DEVICE_COST_WEIGHT_RANGE = (0.0, 100.0)
+"""Allowed weights of the operator reward's device cost (0: the paper's reward, with the
+cost still reported in ``info``)."""
 RATE_LIMIT_RANGE_C_PER_H = (1.0, 200.0)
 """Allowed heat-up-rate limits [°C/h]."""
 
@@ -319,9 +326,9 @@ class HeatupCore:
         self.action_clip_count += outside.any(axis=1)
         setpoints = mdp.setpoints_from_actions(a)
         if self.config.reward == "operator":
-            self.device_cost, self.last_move = mdp.device_cost(
-                setpoints - self.plant.setpoints, self.last_move
-            )
+            cost, self.last_move = mdp.device_cost(setpoints - self.plant.setpoints, self.last_move)
+            weight = self.config.device_cost_weight
+            self.device_cost = cost if weight == 1.0 else weight * cost
         self.previous = self.now().values.copy()
         if self.trace is None:
             self.plant.step(setpoints, seconds=AGENT_STEP_S)

@@ -125,7 +125,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     ## Arguments
     ``gymnasium.make("npprl/Heatup-v1", observe_devices=False, target_ranges=None,
     plant_params=None, heatup_rate_limit_c_per_h=None, task="paper",
-    reward="paper", observe_rate_limit=False)``; ``target_ranges``:
+    reward="paper", observe_rate_limit=False, device_cost_weight=1.0)``; ``target_ranges``:
     {pressure_kgcm2: (lo, hi), level_pct: ..., temperature_c: ...} for the random targets;
     ``plant_params``: a ``PlantParams`` or a mapping of its fields;
     ``heatup_rate_limit_c_per_h``: end the episode in the violation ``heatup_rate`` when the
@@ -134,7 +134,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     the margin to it in ``observation``;
     ``task``: "paper", "whole" or "wide", what a reset without options draws (``target_ranges`` are
     the paper task's); ``reward``: "paper" (Eq. 10) or "operator" (Eq. 10 minus
-    ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device reversing).
+    ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device reversing, times
+    ``device_cost_weight``, 0–100).
     The environment does not render (``metadata["render_modes"]`` is empty, see the operator
     console): ``render_mode`` may only be None, another mode raises a TypeError.
 
@@ -164,6 +165,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         task: str = "paper",
         reward: str = "paper",
         observe_rate_limit: bool = False,
+        device_cost_weight: float = 1.0,
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -175,6 +177,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
             task=task,
             reward=reward,
             observe_rate_limit=observe_rate_limit,
+            device_cost_weight=device_cost_weight,
         )
         self.core = HeatupCore(1, self.config)
         self.observation_space = observation_space(self.config)  # type: ignore[assignment]
@@ -229,6 +232,7 @@ def make_config(
     task: str = "paper",
     reward: str = "paper",
     observe_rate_limit: bool = False,
+    device_cost_weight: float = 1.0,
 ) -> HeatupConfig:
     """Validate the environment's arguments into a ``HeatupConfig``."""
     for name, flag in (
@@ -262,4 +266,5 @@ def make_config(
         task=task,
         reward=reward,
         observe_rate_limit=observe_rate_limit,
+        device_cost_weight=device_cost_weight,
     )

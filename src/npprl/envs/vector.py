@@ -69,6 +69,7 @@ class HeatupBatch:
         task: str = "paper",
         reward: str = "paper",
         observe_rate_limit: bool = False,
+        device_cost_weight: float = 1.0,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
@@ -84,6 +85,7 @@ class HeatupBatch:
             task=task,
             reward=reward,
             observe_rate_limit=observe_rate_limit,
+            device_cost_weight=device_cost_weight,
         )
         self.core = HeatupCore(num_envs, self.config)
         self.elapsed = np.zeros(num_envs, dtype=np.int64)
@@ -126,6 +128,7 @@ class HeatupVectorEnv(
         task: str = "paper",
         reward: str = "paper",
         observe_rate_limit: bool = False,
+        device_cost_weight: float = 1.0,
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -139,6 +142,7 @@ class HeatupVectorEnv(
             task,
             reward,
             observe_rate_limit,
+            device_cost_weight,
         )
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._batch.config)
