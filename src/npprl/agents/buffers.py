@@ -31,6 +31,13 @@ class NpprlHerReplayBuffer(HerReplayBuffer):
     transition only ``relabel_info`` of the info, so relabelled rewards carry the device cost
     and sampling deep-copies a few small dicts instead of whole infos."""
 
+    last_sample: Any = None
+    """The batch ``sample`` last returned (the smoothness terms' batch, agents.smoothness)."""
+
+    def sample(self, batch_size: int, env: Any = None) -> Any:
+        self.last_sample = super().sample(batch_size, env)
+        return self.last_sample
+
     def add(  # type: ignore[override]
         self,
         obs: dict[str, np.ndarray],

@@ -20,6 +20,8 @@ HerMode = Literal["future", "paper", "off"]
 CriticKind = Literal["mlp", "two-channel"]
 TaskName = Literal["paper", "whole", "wide"]
 RewardName = Literal["paper", "operator"]
+SMOOTH_MAX = 1000.0
+"""Largest smoothness weight a preset may ask for."""
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,10 @@ class TrainPreset:
     task puts a limit on some of its episodes)."""
     device_cost_weight: float = 1.0
     """The operator reward's device cost (travel and reversals) times this (0-100)."""
+    smooth_temporal: float = 0.0
+    """CAPS temporal smoothness weight on the actor: ||mu(s) - mu(s')|| (agents.smoothness)."""
+    smooth_spatial: float = 0.0
+    """CAPS spatial smoothness weight on the actor: ||mu(s) - mu(s + sensor noise)||."""
     command_gain: float = 1.0
     """Part of the agent: each decision moves every device only this fraction of the way
     from where it is to where the actor asks (npprl.control.command); 1: no filter. Trained
@@ -130,6 +136,12 @@ class TrainPreset:
                 f"preset {self.name}: command_gain = {self.command_gain} must be in "
                 f"[{GAIN_RANGE[0]}, {GAIN_RANGE[1]}]"
             )
+        for name in ("smooth_temporal", "smooth_spatial"):
+            if not 0.0 <= getattr(self, name) <= SMOOTH_MAX:
+                raise ValueError(
+                    f"preset {self.name}: {name} = {getattr(self, name)} must be in "
+                    f"[0, {SMOOTH_MAX}]"
+                )
         lo, hi = DEVICE_COST_WEIGHT_RANGE
         if not lo <= self.device_cost_weight <= hi:
             raise ValueError(

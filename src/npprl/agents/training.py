@@ -28,11 +28,12 @@ from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
 
 import npprl
-from npprl.agents import checkpoints
+from npprl.agents import checkpoints, smoothness
 from npprl.agents.actor import ActorPolicy, command_of
 from npprl.agents.buffers import NpprlHerReplayBuffer, PaperHerReplayBuffer
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
+from npprl.agents.smoothness import RememberingDictReplayBuffer
 from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs import mdp
 from npprl.envs.mdp import filtered
@@ -109,7 +110,8 @@ def _graceful_sigint(stop: StopOnRequest) -> Any:
 def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path | None) -> SAC:
     policy: Any = TwoChannelSACPolicy if preset.critic == "two-channel" else "MultiInputPolicy"
     buffer_kwargs: dict[str, Any] = {}
-    buffer_class: Any = None
+    smooth = preset.smooth_temporal > 0.0 or preset.smooth_spatial > 0.0
+    buffer_class: Any = RememberingDictReplayBuffer if smooth else None
     if preset.her != "off":
         buffer_class = PaperHerReplayBuffer if preset.her == "paper" else NpprlHerReplayBuffer
         buffer_kwargs = {
@@ -118,7 +120,7 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
             # relabelled rewards need the device cost the operator reward charged
             "copy_info_dict": preset.reward == "operator",
         }
-    return SAC(
+    model = SAC(
         policy,
         env,
         learning_rate=preset.learning_rate,
@@ -143,6 +145,8 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
         device="cpu",
         verbose=0,
     )
+    smoothness.install(model, preset.smooth_temporal, preset.smooth_spatial)
+    return model
 
 
 def actor_card(preset: TrainPreset) -> dict[str, Any]:
