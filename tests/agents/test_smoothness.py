@@ -74,3 +74,33 @@ def test_the_smooth_actor_moves_less_between_consecutive_states() -> None:
         ]
     assert float(gaps[1]) < 0.5 * float(gaps[0]), gaps
     assert np.isfinite(float(gaps[1]))
+
+
+def test_a_misread_moves_the_features_as_the_noisy_sensors_recompute_them() -> None:
+    from npprl.agents.smoothness import misread
+    from npprl.envs import mdp
+
+    env = SB3HeatupVecEnv(num_envs=6, observe_devices=True, observe_rate_limit=True)
+    env.seed(4)
+    obs = env.reset()
+    for _ in range(3):
+        obs, *_ = env.step(np.zeros((6, 5), dtype=np.float32))
+    tensors = {k: th.as_tensor(v, dtype=th.float64) for k, v in obs.items()}
+    off = misread(tensors, th.Generator().manual_seed(1))
+    true = mdp.denormalize_goal(obs["achieved_goal"])
+    error = mdp.denormalize_goal(off["achieved_goal"].numpy()) - true
+    assert np.all(np.abs(error) < 5 * 0.25 * mdp.TOLERANCE) and np.abs(error).min() > 0
+    previous = true - obs["observation"][:, :3] * mdp.CHANGE_SCALE
+    rate = obs["observation"][:, 3] * mdp.HEATUP_RATE_SCALE
+    measured = true + error
+    measured[:, 2] = true[:, 2]  # the PT bounds' dependence on T is left out of misread
+    expected = mdp.features(measured, previous, rate)
+    got = off["observation"].numpy()
+    np.testing.assert_allclose(got[:, 4:8], expected[:, 4:8], atol=1e-5)
+    np.testing.assert_allclose(got[:, :2], expected[:, :2], atol=1e-5)
+    np.testing.assert_allclose(
+        got[:, 2], obs["observation"][:, 2] + error[:, 2] / mdp.CHANGE_SCALE[2], atol=1e-5
+    )
+    np.testing.assert_array_equal(got[:, 3], obs["observation"][:, 3])  # heat-up rate
+    np.testing.assert_array_equal(got[:, 8:], obs["observation"][:, 8:])  # devices, margin
+    np.testing.assert_array_equal(off["desired_goal"].numpy(), obs["desired_goal"])

@@ -6,13 +6,15 @@ Each actor update adds to SAC's actor loss
     smooth_temporal x mean ||mu(s) - mu(s')||_2  +  smooth_spatial x mean ||mu(s) - mu(s~)||_2
 
 over the batch SAC sampled for that update: mu is the deterministic action tanh(mean) in
-[-1, 1], s' the transition's next observation (the same goal), and s~ the observation with
-the achieved goal (current P, V, T) perturbed by Gaussian noise of SPATIAL_SIGMA (a quarter
-of each objective's tolerance band: a sensor that reads a little off should not move the
-devices). The terms live in the actor's loss, not in the reward, so the critic never learns
-that ending an episode is cheaper than moving (a heavy device cost in the reward teaches
-exactly that: docs/results.md). Units: the actor loss is -Q, so a weight w charges about w x
-2 reward units per stroke of a one-step change (an action unit is half a stroke).
+[-1, 1], s' the transition's next observation (the same goal), and s~ the observation as it
+would be with P, V and T read off by Gaussian errors of SENSOR_SIGMA (a quarter of each
+objective's tolerance band), the features derived from them moved to match (``misread``): a
+sensor that reads a little off should not move the devices. (The first version, npprl
+9a68759, moved only the achieved goal, by the same errors.) The terms live in the actor's
+loss, not in the reward, so the critic never learns that ending an episode is cheaper than
+moving (a heavy device cost in the reward teaches exactly that: docs/results.md). Units: the
+actor loss is -Q, so a weight w charges about w x 2 reward units per stroke of a one-step
+change (an action unit is half a stroke).
 
 SB3's SAC has no hook for an extra actor loss; ``install`` wraps the actor's optimizer so
 that, after SAC's ``actor_loss.backward()``, its ``step`` first adds the gradient of these
@@ -27,11 +29,36 @@ from typing import Any
 import torch as th
 from stable_baselines3.common.buffers import DictReplayBuffer
 
-from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE
+from npprl.envs.mdp import CHANGE_SCALE, GOAL_HALF_RANGE, MARGIN_SCALE, TOLERANCE
 
-SPATIAL_SIGMA = (0.25 * TOLERANCE / GOAL_HALF_RANGE).tolist()
-"""Noise on the achieved goal for the spatial term, in the goal scaling (a quarter of the
-P, V and T tolerance bands: 0.25 kg/cm², 0.5 %, 0.75 °C)."""
+SENSOR_SIGMA = (0.25 * TOLERANCE).tolist()
+"""The spatial term's reading error, 1 sigma: a quarter of the P, V and T tolerance bands
+(0.25 kg/cm², 0.5 %, 0.75 °C)."""
+
+
+def misread(
+    observations: dict[str, th.Tensor], generator: th.Generator | None = None
+) -> dict[str, th.Tensor]:
+    """``observations`` as the agent would see them if P, V and T were read off by Gaussian
+    errors of SENSOR_SIGMA: the achieved goal, the 60-s changes (from a true previous
+    reading) and the PT and level margins all move with the error (the PT bounds' own
+    dependence on T left out); the heat-up rate, the devices and the target do not."""
+    achieved = observations["achieved_goal"]
+    dtype = achieved.dtype
+    error = th.randn(achieved.shape, generator=generator, dtype=dtype) * th.as_tensor(
+        SENSOR_SIGMA, dtype=dtype
+    )
+    features = observations["observation"].clone()
+    features[:, 0:3] += error / th.as_tensor(CHANGE_SCALE, dtype=dtype)
+    features[:, 4] += error[:, 0] / MARGIN_SCALE  # P above the PT curve's lower bound
+    features[:, 5] -= error[:, 0] / MARGIN_SCALE  # P below its upper bound
+    features[:, 6] += error[:, 1] / MARGIN_SCALE  # level above its low limit
+    features[:, 7] -= error[:, 1] / MARGIN_SCALE  # and below its high limit
+    return {
+        **observations,
+        "observation": features,
+        "achieved_goal": achieved + error / th.as_tensor(GOAL_HALF_RANGE, dtype=dtype),
+    }
 
 
 class RememberingDictReplayBuffer(DictReplayBuffer):
@@ -59,11 +86,7 @@ def smoothness_loss(
         mu_next = actor(next_observations, deterministic=True)
         loss = loss + temporal * th.linalg.vector_norm(mu - mu_next, dim=1).mean()
     if spatial > 0.0:
-        achieved = observations["achieved_goal"]
-        sigma = th.as_tensor(SPATIAL_SIGMA, dtype=achieved.dtype)
-        noise = th.randn(achieved.shape, generator=generator, dtype=achieved.dtype)
-        noisy = {**observations, "achieved_goal": achieved + noise * sigma}
-        mu_noisy = actor(noisy, deterministic=True)
+        mu_noisy = actor(misread(observations, generator), deterministic=True)
         loss = loss + spatial * th.linalg.vector_norm(mu - mu_noisy, dim=1).mean()
     return loss
 
@@ -122,9 +145,10 @@ def install(model: Any, temporal: float, spatial: float) -> None:
 
 
 __all__ = (
-    "SPATIAL_SIGMA",
+    "SENSOR_SIGMA",
     "RememberingDictReplayBuffer",
     "SmoothActorOptimizer",
     "install",
+    "misread",
     "smoothness_loss",
 )
