@@ -27,6 +27,10 @@ def test_table_shows_each_runs_cells_and_dashes_for_the_rest(
     assert "| table1 | — | — | — |" in text  # nothing evaluated, nothing invented
     assert "+ shield" not in text  # no shielded file, no shielded row
     assert "| my-run | — | — | — |" in text  # no eval.json: a dash, not a crash
+    timed = table([run], tmp_path / "no-results.json", time=True)
+    row = next(line for line in timed.splitlines() if line.startswith("| cooldown-b |"))
+    minutes = metrics["median_time_to_reach_s"]["all"] / 60
+    assert row.endswith(f"| {metrics['success_rate']:.0%}, 0%, {travel:.1f}, {minutes:.0f} min |")
     with pytest.raises(SystemExit):
         main([str(tmp_path / "missing")])
     assert "not a run folder" in capsys.readouterr().err

@@ -3,12 +3,13 @@
     make evaluate CONTROLLER=RUN EVAL_OUT=RUN/evaluation        # per run, first
     npprl evaluate --controller RUN --suite S --shield --json RUN/evaluation/S-shield.json
     python -m npprl.evaluation.runs_table RUN [RUN ...] [--results docs/results.json] [--iqm]
-        [--names NAME ...] [--fill docs/results.md:SECTION]
+        [--time] [--names NAME ...] [--fill docs/results.md:SECTION]
 
 Prints one markdown table: per suite, each run's success, violations and device travel per
-episode (``RUN/evaluation/SUITE.json``; a second row for ``SUITE-shield.json`` where it
-exists), and the same for the tuned PI and the shipped agent from ``docs/results.json``; then
-each run's own validation and test (best validation, the last validation, test success).
+episode, and with ``--time`` the median time to all three objectives
+(``RUN/evaluation/SUITE.json``; a second row for ``SUITE-shield.json`` where it exists),
+and the same for the tuned PI and the shipped agent from ``docs/results.json``; then each
+run's own validation and test (best validation, the last validation, test success).
 Only reads JSON and CSV files; a missing cell is shown as a dash. ``--iqm`` (the sweep extra:
 rliable) adds, per suite and over all seven, the runs' interquartile mean of success with its
 95% stratified bootstrap interval, the mean and the worst run; and the same for the gap
@@ -39,16 +40,23 @@ def _metrics(path: Path) -> dict[str, Any] | None:
     return metrics
 
 
-def cell(metrics: dict[str, Any] | None) -> str:
-    """'success, violations, travel' of one evaluation's metrics."""
+def cell(metrics: dict[str, Any] | None, time: bool = False) -> str:
+    """'success, violations, travel' of one evaluation's metrics; with ``time``, then the
+    median time to all three objectives in minutes ('—' where no episode reached them)."""
     if metrics is None:
         return "—"
     travel = metrics["device_travel_mean"]
     total = travel["total"] if isinstance(travel, dict) else travel
-    return f"{metrics['success_rate']:.0%}, {metrics['violation_rate']:.0%}, {total:.1f}"
+    text = f"{metrics['success_rate']:.0%}, {metrics['violation_rate']:.0%}, {total:.1f}"
+    if time:
+        median = metrics.get("median_time_to_reach_s", {}).get("all")
+        text += ", —" if median is None or median != median else f", {median / 60:.0f} min"
+    return text
 
 
-def table(runs: list[Path], results: Path, names: list[str] | None = None) -> str:
+def table(
+    runs: list[Path], results: Path, names: list[str] | None = None, time: bool = False
+) -> str:
     baseline = json.loads(results.read_text())["metrics"] if results.exists() else {}
     names = names or [r.name for r in runs]
     head = ["suite", *BASELINES, *names]
@@ -58,9 +66,11 @@ def table(runs: list[Path], results: Path, names: list[str] | None = None) -> st
             files = [r / "evaluation" / f"{suite}{'-shield' if shield else ''}.json" for r in runs]
             if shield and not any(f.exists() for f in files):
                 continue
-            base = ["—" if shield else cell(baseline.get(b, {}).get(suite)) for b in BASELINES]
+            base = [
+                "—" if shield else cell(baseline.get(b, {}).get(suite), time) for b in BASELINES
+            ]
             label = f"{suite} + shield" if shield else suite
-            row = [label, *base, *(cell(_metrics(f)) for f in files)]
+            row = [label, *base, *(cell(_metrics(f), time) for f in files)]
             lines.append("| " + " | ".join(row) + " |")
     lines += ["", "| run | best validation (at) | last validation | test success, violations |"]
     lines.append("|---|---|---|---|")
@@ -145,6 +155,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--results", type=Path, default=Path("docs/results.json"))
     parser.add_argument("--iqm", action="store_true", help="add rliable's IQM over the runs")
+    parser.add_argument(
+        "--time", action="store_true", help="add the median time to all three objectives"
+    )
     parser.add_argument("--names", nargs="+", help="a label per run (default: folder names)")
     parser.add_argument(
         "--fill", metavar="DOC:SECTION", help="write into DOC's generated SECTION instead"
@@ -161,7 +174,7 @@ def main(argv: list[str] | None = None) -> None:
         doc = Path(doc_name)
         if not sep or not section or not doc.is_file():
             parser.error(f"--fill {args.fill}: need DOC:SECTION with DOC an existing file")
-    text = table(args.runs, args.results, args.names)
+    text = table(args.runs, args.results, args.names, args.time)
     if args.iqm:
         try:
             text += "\n\n" + iqm_table(args.runs, names=args.names)
