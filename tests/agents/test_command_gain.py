@@ -84,7 +84,7 @@ def test_the_training_env_filters_what_sac_samples_as_the_actor_does() -> None:
         np.testing.assert_array_equal(ours.core.plant.devices, plain.core.plant.devices)
     moved = np.abs(np.diff([ours.core.plant.setpoints, plain.core.plant.setpoints], axis=0))
     assert moved.max() == 0.0 and ours.command_gain == GAIN
-    with pytest.raises(ValueError, match="needs observe_devices=True"):
+    with pytest.raises(ValueError, match=r"command gain = 0\.5 needs observe_devices = true"):
         SB3HeatupVecEnv(num_envs=1, command_gain=GAIN)
     with pytest.raises(ValueError, match=r"command gain = 0\.0"):
         SB3HeatupVecEnv(num_envs=1, observe_devices=True, command_gain=0.0)
@@ -131,9 +131,12 @@ def test_onnx_file_and_attributions_carry_the_filter(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"command_gain": 0.0}, r"command_gain = 0.0 must be in \[0.01, 1.0\]"),
-        ({"command_gain": 1.5}, r"command_gain = 1.5 must be in \[0.01, 1.0\]"),
-        ({"command_gain": 0.5, "observe_devices": False}, "needs observe_devices = true"),
+        ({"command_gain": 0.0}, r"preset fast: command_gain = 0.0: allowed range is \[0.01, 1.0\]"),
+        ({"command_gain": 1.5}, r"preset fast: command_gain = 1.5: allowed range is \[0.01, 1.0\]"),
+        (
+            {"command_gain": 0.5, "observe_devices": False},
+            "command_gain = 0.5 needs observe_devices = true",
+        ),
     ],
 )
 def test_a_preset_with_a_bad_gain_is_refused_by_name(change: dict, message: str) -> None:  # type: ignore[type-arg]
@@ -144,9 +147,12 @@ def test_a_preset_with_a_bad_gain_is_refused_by_name(change: dict, message: str)
 @pytest.mark.parametrize(
     ("card", "message"),
     [
-        ({"observe_devices": True, "command_gain": 2.0}, r"command gain = 2\.0"),
-        ({"observe_devices": True, "command_gain": "half"}, "command_gain = 'half'"),
-        ({"observe_devices": False, "command_gain": 0.5}, "observes its devices"),
+        ({"observe_devices": True, "command_gain": 2.0}, r"command_gain = 2\.0: allowed range"),
+        (
+            {"observe_devices": True, "command_gain": "half"},
+            "command_gain = 'half' is not a number",
+        ),
+        ({"observe_devices": False, "command_gain": 0.5}, "needs observe_devices = true"),
     ],
 )
 def test_an_actor_card_with_a_bad_gain_is_refused_by_name(

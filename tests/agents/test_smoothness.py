@@ -38,7 +38,9 @@ def test_the_terms_vanish_where_they_should_and_grow_with_their_weight() -> None
         ten = smoothness_loss(model.actor, obs, obs, 0.0, 10.0, generator=gen)
     assert float(same) == 0.0  # s' = s: no temporal change
     assert float(one) > 0.0 and float(ten) == pytest.approx(10.0 * float(one), rel=1e-6)
-    with pytest.raises(ValueError, match=r"smooth_temporal = -1.0 must be in \[0, 1000.0\]"):
+    with pytest.raises(
+        ValueError, match=r"preset fast: smooth_temporal = -1.0: allowed range is \[0.0, 1000.0\]"
+    ):
         FAST.replace(smooth_temporal=-1.0)
 
 

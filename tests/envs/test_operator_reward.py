@@ -94,3 +94,13 @@ def test_the_device_cost_weight_scales_travel_and_reversals_and_her_keeps_it() -
     for bad in (-1.0, 101.0, float("nan")):
         with pytest.raises(ValueError, match="device_cost_weight"):
             make(reward="operator", device_cost_weight=bad)
+
+
+def test_a_preset_names_a_bad_device_cost_weight_and_the_environments_range() -> None:
+    from npprl.agents import FAST
+    from npprl.envs.core import DEVICE_COST_WEIGHT_RANGE
+
+    for bad in (-1.0, 101.0):
+        with pytest.raises(ValueError, match=rf"preset fast: device_cost_weight = {bad}: allowed"):
+            FAST.replace(device_cost_weight=bad)
+    assert FAST.replace(device_cost_weight=DEVICE_COST_WEIGHT_RANGE[1]).device_cost_weight == 100.0

@@ -16,7 +16,7 @@ from torch import nn
 
 from npprl.deploy import CardPolicy, env_kwargs
 from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
-from npprl.envs.mdp import GAIN_RANGE, GOAL_HALF_RANGE, TOLERANCE, check_gain
+from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE, check_gain
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
 DEVIATION_CLIP = 10.0
@@ -68,18 +68,11 @@ def command_of(card: dict[str, Any]) -> tuple[float, int | None]:
     (1.0, None) for an actor without a command filter (cards before npprl 0.6 have no
     ``command_gain``). A gain outside ``GAIN_RANGE``, or one below 1 on an actor that does
     not observe its devices, is a ValueError naming it."""
-    raw = card.get("command_gain", 1.0)
-    if isinstance(raw, bool) or not isinstance(raw, int | float):
-        raise ValueError(f"command_gain = {raw!r}: must be a number in {list(GAIN_RANGE)}")
-    gain = check_gain(raw)
+    gain = check_gain(card.get("command_gain", 1.0), name="command_gain")
     if gain == 1.0:
         return 1.0, None
     names = HeatupConfig(**env_kwargs(card)).observation_names
-    if DEVICE_FEATURES[0] not in names:
-        raise ValueError(
-            f"command_gain = {gain} needs an actor that observes its devices "
-            "(observe_devices = true)"
-        )
+    check_gain(gain, DEVICE_FEATURES[0] in names, "command_gain")
     return gain, names.index(DEVICE_FEATURES[0])
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal, Self, get_args
 
 from npprl.envs.core import DEVICE_COST_WEIGHT_RANGE
-from npprl.envs.mdp import GAIN_RANGE
+from npprl.envs.mdp import check_gain, number_in
 from npprl.registration import MAX_EPISODE_STEPS
 
 HerMode = Literal["future", "paper", "off"]
@@ -131,29 +131,19 @@ class TrainPreset:
                 f"n_envs x {MAX_EPISODE_STEPS} = {self.n_envs * MAX_EPISODE_STEPS} with HER "
                 "(it samples only from finished episodes)"
             )
-        if not GAIN_RANGE[0] <= self.command_gain <= GAIN_RANGE[1]:
-            raise ValueError(
-                f"preset {self.name}: command_gain = {self.command_gain} must be in "
-                f"[{GAIN_RANGE[0]}, {GAIN_RANGE[1]}]"
-            )
-        for name in ("smooth_temporal", "smooth_spatial"):
-            if not 0.0 <= getattr(self, name) <= SMOOTH_MAX:
-                raise ValueError(
-                    f"preset {self.name}: {name} = {getattr(self, name)} must be in "
-                    f"[0, {SMOOTH_MAX}]"
-                )
-        lo, hi = DEVICE_COST_WEIGHT_RANGE
-        if not lo <= self.device_cost_weight <= hi:
-            raise ValueError(
-                f"preset {self.name}: device_cost_weight = {self.device_cost_weight} must be "
-                f"in [{lo}, {hi}]"
-            )
-        if self.command_gain < 1.0 and not self.observe_devices:
-            raise ValueError(
-                f"preset {self.name}: command_gain = {self.command_gain} needs "
-                "observe_devices = true (the filter starts from the device positions the "
-                "agent observes)"
-            )
+        for name, lo, hi in (
+            ("smooth_temporal", 0.0, SMOOTH_MAX),
+            ("smooth_spatial", 0.0, SMOOTH_MAX),
+            ("device_cost_weight", *DEVICE_COST_WEIGHT_RANGE),
+        ):
+            try:
+                number_in(name, getattr(self, name), lo, hi)
+            except ValueError as exc:
+                raise ValueError(f"preset {self.name}: {exc}") from None
+        try:
+            check_gain(self.command_gain, self.observe_devices, "command_gain")
+        except ValueError as exc:
+            raise ValueError(f"preset {self.name}: {exc}") from None
         if not (self.ent_coef == "auto" or self.ent_coef.startswith("auto_")):
             raise ValueError(
                 f"preset {self.name}: ent_coef = {self.ent_coef!r}: 'auto' or 'auto_X'"

@@ -50,12 +50,7 @@ class SB3HeatupVecEnv(VecEnv):
         command_gain: float = 1.0,
         device_cost_weight: float = 1.0,
     ) -> None:
-        self.command_gain = check_gain(command_gain)
-        if self.command_gain < 1.0 and not observe_devices:
-            raise ValueError(
-                f"command_gain = {command_gain} needs observe_devices=True (the agent's "
-                "filter starts from the positions it observes)"
-            )
+        self.command_gain = check_gain(command_gain, observe_devices)
         self._batch = HeatupBatch(
             num_envs,
             max_episode_steps,

@@ -66,9 +66,17 @@ GAIN_RANGE = (0.01, 1.0)
 move a device)."""
 
 
-def check_gain(gain: float) -> float:
-    """``gain`` as a float in GAIN_RANGE, or a ValueError naming it and the range."""
-    return number_in("command gain", gain, *GAIN_RANGE)
+def check_gain(gain: float, observes_devices: bool = True, name: str = "command gain") -> float:
+    """``gain`` as a float in GAIN_RANGE, or a ValueError naming it (``name``) and the range. A gain
+    below 1 also needs an agent that observes its device positions (``observes_devices``):
+    the filter starts from them."""
+    g = number_in(name, gain, *GAIN_RANGE)
+    if g < 1.0 and not observes_devices:
+        raise ValueError(
+            f"{name} = {g} needs observe_devices = true (the filter starts from the "
+            "device positions the agent observes)"
+        )
+    return g
 
 
 def filtered(
