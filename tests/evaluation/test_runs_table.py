@@ -36,11 +36,18 @@ def test_table_shows_each_runs_cells_and_dashes_for_the_rest(
     assert "not a run folder" in capsys.readouterr().err
 
 
-def _fake_run(root: Path, name: str, success: dict[str, float], best: float, last: float) -> Path:
+def _fake_run(
+    root: Path,
+    name: str,
+    success: dict[str, float],
+    best: float,
+    last: float,
+    travel: float = 1.0,
+) -> Path:
     run = root / name
     (run / "evaluation").mkdir(parents=True)
     for suite, rate in success.items():
-        metrics = {"success_rate": rate, "violation_rate": 0.0, "device_travel_mean": 1.0}
+        metrics = {"success_rate": rate, "violation_rate": 0.0, "device_travel_mean": travel}
         (run / "evaluation" / f"{suite}.json").write_text(json.dumps({"metrics": metrics}))
     test = {"success_rate": last, "violation_rate": 0.0}
     evaluation = {"best_validation_success": best, "actor": {"timesteps": 10}, "test": test}
@@ -57,11 +64,15 @@ def test_iqm_over_runs_is_rliables_with_the_worst_run_and_the_validation_gap(
     from npprl.evaluation.suites import SUITES
 
     rates = [0.2, 0.6, 0.7, 0.8, 1.0]  # IQM of five runs: the middle three, weighted
+    travels = [9.0, 1.0, 3.0, 2.0, 4.0]
     runs = [
-        _fake_run(tmp_path, f"s{k}", dict.fromkeys(SUITES, r), best=1.0, last=1.0 - k / 100)
+        _fake_run(tmp_path, f"s{k}", dict.fromkeys(SUITES, r), 1.0, 1.0 - k / 100, travels[k])
         for k, r in enumerate(rates)
     ]
-    text = iqm_table(runs, reps=200)
+    results = tmp_path / "results.json"
+    pi = {"success_rate": 1.0, "violation_rate": 0.0, "device_travel_mean": {"total": 2.0}}
+    results.write_text(json.dumps({"metrics": {"PI": {"table1": pi}}}))
+    text = iqm_table(runs, reps=200, results=results)
     row = next(line for line in text.splitlines() if line.startswith("| table1 |"))
     # rliable's IQM (a trimmed mean over the runs' middle half)
     import numpy as np
@@ -71,6 +82,12 @@ def test_iqm_over_runs_is_rliables_with_the_worst_run_and_the_validation_gap(
     assert row.startswith(f"| table1 | {expected:.1%} [")
     assert row.endswith(f"| {np.mean(rates):.1%} | 20% |")
     assert "s4 -4%" in text and "(worst -4%)" in text
+    moved = metrics.aggregate_iqm(np.array(travels)[:, None])
+    rows = [line for line in text.splitlines() if line.startswith("| table1 |")]
+    assert rows[1].startswith(f"| table1 | {moved:.1f} [")
+    assert rows[1].endswith(f"| {moved / 2.0:.1f}x | 3.0 | 9.0 |")  # median 3, most 9
+    cooldown = [line for line in text.splitlines() if line.startswith("| cooldown-a |")][1]
+    assert cooldown.endswith("| — | 3.0 | 9.0 |")  # no PI travel for it: no ratio
     (runs[0] / "evaluation" / "tech-spec.json").unlink()
     with pytest.raises(ValueError, match="missing: s0/tech-spec"):
         iqm_table(runs)

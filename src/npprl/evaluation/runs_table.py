@@ -12,8 +12,9 @@ and the same for the tuned PI and the shipped agent from ``docs/results.json``; 
 run's own validation and test (best validation, the last validation, test success).
 Only reads JSON and CSV files; a missing cell is shown as a dash. ``--iqm`` (the sweep extra:
 rliable) adds, per suite and over all seven, the runs' interquartile mean of success with its
-95% stratified bootstrap interval, the mean and the worst run; and the same for the gap
-between each run's last and best validation. ``--names`` labels the runs (default: their
+95% stratified bootstrap interval, the mean and the worst run; per suite, the same for their
+device travel (with the IQM as a multiple of the PI's); and the gap between each run's last
+and best validation. ``--names`` labels the runs (default: their
 folder names); ``--fill DOC:SECTION`` writes the output between ``<!-- begin:SECTION -->`` and
 ``<!-- end:SECTION -->`` of DOC instead of printing it (how docs/results.md's tables of runs
 are made).
@@ -40,14 +41,18 @@ def _metrics(path: Path) -> dict[str, Any] | None:
     return metrics
 
 
+def _travel(metrics: dict[str, Any]) -> float:
+    """Device travel per episode, all five devices (strokes)."""
+    travel = metrics["device_travel_mean"]
+    return float(travel["total"] if isinstance(travel, dict) else travel)
+
+
 def cell(metrics: dict[str, Any] | None, time: bool = False) -> str:
     """'success, violations, travel' of one evaluation's metrics; with ``time``, then the
     median time to all three objectives in minutes ('—' where no episode reached them)."""
     if metrics is None:
         return "—"
-    travel = metrics["device_travel_mean"]
-    total = travel["total"] if isinstance(travel, dict) else travel
-    text = f"{metrics['success_rate']:.0%}, {metrics['violation_rate']:.0%}, {total:.1f}"
+    text = f"{metrics['success_rate']:.0%}, {metrics['violation_rate']:.0%}, {_travel(metrics):.1f}"
     if time:
         median = metrics.get("median_time_to_reach_s", {}).get("all")
         text += ", —" if median is None or median != median else f", {median / 60:.0f} min"
@@ -94,9 +99,16 @@ def _own(run: Path) -> str:
     return f"{best_text} | {last:.0%} | {test['success_rate']:.0%}, {test['violation_rate']:.0%}"
 
 
-def iqm_table(runs: list[Path], reps: int = 2000, names: list[str] | None = None) -> str:
-    """The runs' success per suite as rliable's IQM [95% CI], mean and worst run; every run
-    needs every suite's RUN/evaluation/SUITE.json."""
+def iqm_table(
+    runs: list[Path],
+    reps: int = 2000,
+    names: list[str] | None = None,
+    results: Path | None = None,
+) -> str:
+    """The runs' success per suite as rliable's IQM [95% CI], mean and worst run, then their
+    device travel per suite the same way (IQM [95% CI], as a multiple of the PI's in
+    ``results`` where it has the suite, median, the most of any run); every run needs every
+    suite's RUN/evaluation/SUITE.json."""
     import numpy as np
 
     names = names or [r.name for r in runs]
@@ -121,6 +133,26 @@ def iqm_table(runs: list[Path], reps: int = 2000, names: list[str] | None = None
         lo, hi = st["iqm_ci"]
         iqm = f"{st['iqm']:.1%} [{lo:.1%}–{hi:.1%}]"
         lines.append(f"| {task} | {iqm} | {st['mean']:.1%} | {st['worst']:.0%} |")
+    travel = np.array([[_travel(_metrics(_file(r, s)) or {}) for s in SUITES] for r in runs])
+    moved = iqm_by_task(travel, list(SUITES), reps)
+    baseline = json.loads(results.read_text())["metrics"] if results and results.exists() else {}
+    pi = {s: _travel(m) for s, m in baseline.get("PI", {}).items()}
+    lines += [
+        "",
+        f"Device travel per episode over {len(runs)} runs (strokes; rliable's IQM [95% "
+        "stratified bootstrap CI], the IQM as a multiple of the PI's, median, most of a run):",
+        "",
+        "| suite | IQM [95% CI] | x PI | median | most |",
+        "|---|---|---|---|---|",
+    ]
+    for j, task in enumerate(SUITES):
+        st, column = moved[task], travel[:, j]
+        lo, hi = st["iqm_ci"]
+        ratio = f"{st['iqm'] / pi[task]:.1f}x" if pi.get(task) else "—"
+        lines.append(
+            f"| {task} | {st['iqm']:.1f} [{lo:.1f}–{hi:.1f}] | {ratio} "
+            f"| {np.median(column):.1f} | {column.max():.1f} |"
+        )
     gaps = [_last_minus_best(r) for r in runs]
     known = [g for g in gaps if g is not None]
     if known:
@@ -177,7 +209,7 @@ def main(argv: list[str] | None = None) -> None:
     text = table(args.runs, args.results, args.names, args.time)
     if args.iqm:
         try:
-            text += "\n\n" + iqm_table(args.runs, names=args.names)
+            text += "\n\n" + iqm_table(args.runs, names=args.names, results=args.results)
         except ValueError as exc:
             parser.error(str(exc))
     if doc is None:
