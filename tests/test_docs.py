@@ -30,6 +30,7 @@ def test_every_relative_link_resolves_inside_the_repository() -> None:
     [
         ("her-future-0.4.json", "her-future", "runs-0.4"),
         ("wide-paper.json", "task-wide_her-paper", "runs-0.5"),
+        ("caps3.json", "base", "runs-caps3"),
     ],
 )
 def test_a_score_record_holds_its_ten_seed_table(
