@@ -41,6 +41,14 @@ def _metrics(path: Path) -> dict[str, Any] | None:
     return metrics
 
 
+def _baseline(results: Path | None) -> dict[str, Any]:
+    """Controller -> suite -> metrics of ``results`` (docs/results.json); {} without one."""
+    if results is None or not results.exists():
+        return {}
+    data: dict[str, Any] = json.loads(results.read_text())["metrics"]
+    return data
+
+
 def _travel(metrics: dict[str, Any]) -> float:
     """Device travel per episode, all five devices (strokes)."""
     travel = metrics["device_travel_mean"]
@@ -62,7 +70,7 @@ def cell(metrics: dict[str, Any] | None, time: bool = False) -> str:
 def table(
     runs: list[Path], results: Path, names: list[str] | None = None, time: bool = False
 ) -> str:
-    baseline = json.loads(results.read_text())["metrics"] if results.exists() else {}
+    baseline = _baseline(results)
     names = names or [r.name for r in runs]
     head = ["suite", *BASELINES, *names]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -115,12 +123,12 @@ def iqm_table(
 
     from npprl.evaluation.stats import iqm_by_task
 
-    missing = [f"{r.name}/{s}" for r in runs for s in SUITES if _metrics(_file(r, s)) is None]
+    loaded = {(r, s): _metrics(_file(r, s)) for r in runs for s in SUITES}
+    missing = [f"{r.name}/{s}" for (r, s), m in loaded.items() if m is None]
     if missing:
         raise ValueError(f"--iqm needs every suite of every run; missing: {', '.join(missing)}")
-    scores = np.array(
-        [[float(_metrics(_file(r, s))["success_rate"]) for s in SUITES] for r in runs]  # type: ignore[index]
-    )
+    found = {key: m for key, m in loaded.items() if m is not None}  # all of them, now
+    scores = np.array([[float(found[r, s]["success_rate"]) for s in SUITES] for r in runs])
     stats = iqm_by_task(scores, list(SUITES), reps)
     lines = [
         f"Success over {len(runs)} runs (rliable's IQM [95% stratified bootstrap CI], "
@@ -133,10 +141,9 @@ def iqm_table(
         lo, hi = st["iqm_ci"]
         iqm = f"{st['iqm']:.1%} [{lo:.1%}–{hi:.1%}]"
         lines.append(f"| {task} | {iqm} | {st['mean']:.1%} | {st['worst']:.0%} |")
-    travel = np.array([[_travel(_metrics(_file(r, s)) or {}) for s in SUITES] for r in runs])
+    travel = np.array([[_travel(found[r, s]) for s in SUITES] for r in runs])
     moved = iqm_by_task(travel, list(SUITES), reps)
-    baseline = json.loads(results.read_text())["metrics"] if results and results.exists() else {}
-    pi = {s: _travel(m) for s, m in baseline.get("PI", {}).items()}
+    pi = {s: _travel(m) for s, m in _baseline(results).get("PI", {}).items()}
     lines += [
         "",
         f"Device travel per episode over {len(runs)} runs (strokes; rliable's IQM [95% "
