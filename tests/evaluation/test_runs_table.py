@@ -34,6 +34,12 @@ def test_table_shows_each_runs_cells_and_dashes_for_the_rest(
     with pytest.raises(SystemExit):
         main([str(tmp_path / "missing")])
     assert "not a run folder" in capsys.readouterr().err
+    damaged = tmp_path / "results.json"
+    damaged.write_text('{"metrics": ')
+    with pytest.raises(SystemExit):
+        main([str(run), "--results", str(damaged)])
+    assert f"--results {damaged}: not a results file of npprl" in capsys.readouterr().err
+    assert damaged.read_text() == '{"metrics": '  # read, never rewritten
 
 
 def _fake_run(

@@ -45,7 +45,12 @@ def _baseline(results: Path | None) -> dict[str, Any]:
     """Controller -> suite -> metrics of ``results`` (docs/results.json); {} without one."""
     if results is None or not results.exists():
         return {}
-    data: dict[str, Any] = json.loads(results.read_text())["metrics"]
+    try:
+        data = json.loads(results.read_text())["metrics"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"--results {results}: not a results file of npprl ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"--results {results}: its metrics are not an object")
     return data
 
 
@@ -213,12 +218,12 @@ def main(argv: list[str] | None = None) -> None:
         doc = Path(doc_name)
         if not sep or not section or not doc.is_file():
             parser.error(f"--fill {args.fill}: need DOC:SECTION with DOC an existing file")
-    text = table(args.runs, args.results, args.names, args.time)
-    if args.iqm:
-        try:
+    try:
+        text = table(args.runs, args.results, args.names, args.time)
+        if args.iqm:
             text += "\n\n" + iqm_table(args.runs, names=args.names, results=args.results)
-        except ValueError as exc:
-            parser.error(str(exc))
+    except ValueError as exc:
+        parser.error(str(exc))
     if doc is None:
         print(text)
         return
