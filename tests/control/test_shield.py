@@ -169,7 +169,9 @@ def test_escapes_run_only_where_no_blend_is_safe(monkeypatch: pytest.MonkeyPatch
     ]
     calls: list[int] = []
 
-    def check(plant: Plant, hold: np.ndarray, indices: object = None) -> Check:
+    def check(
+        plant: Plant, hold: np.ndarray, indices: object = None, rate_limits: object = None
+    ) -> Check:
         calls.append(np.asarray(hold).shape[1])
         return verdicts[len(calls) - 1]
 
@@ -212,7 +214,9 @@ def test_without_a_safe_candidate_one_that_keeps_the_limits_comes_first(
 
     seen: list[int] = []
 
-    def counted(plant: Plant, hold: np.ndarray, indices: object = None) -> Check:
+    def counted(
+        plant: Plant, hold: np.ndarray, indices: object = None, rate_limits: object = None
+    ) -> Check:
         v = verdicts[len(seen)]
         seen.append(1)
         return v
@@ -245,3 +249,63 @@ def test_escape_actions_drive_devices_to_their_ends() -> None:
     np.testing.assert_array_equal(esc[0, up], [0.4, 0.4, 1.0, 0.0, 0.0])
     level_down = list(ESCAPES).index("level_down")
     np.testing.assert_array_equal(esc[1, level_down], [0.0, 1.0, 0.4, 0.4, 0.4])
+
+
+def test_each_plant_keeps_its_own_heatup_rate_limit() -> None:
+    """The wide task draws a heat-up-rate limit per episode: given the batch's limits (as
+    ``HeatupCore.rate_limits`` keeps them, NaN for none) the shield keeps each plant's own,
+    where one built for the configuration's limit (none here) lets the limited one break."""
+    setpoints, rate_limit = DRIVE["heatup_rate"]
+    assert rate_limit is not None
+    act = constant(setpoints)
+    options = [{**START, "heatup_rate_limit_c_per_h": rate_limit}, START]
+
+    def run(per_plant: bool) -> tuple[Shield, list[Any]]:
+        shield = shield_for(None)
+
+        def shielded(a: NDArray[np.float32], core: HeatupCore, active: Any) -> NDArray[np.float32]:
+            limits = core.rate_limits if per_plant else None
+            return shield.filter_actions(core.plant, a, active, limits)[0]
+
+        return shield, run_episodes(act, [0, 1], options, max_steps=120, action_filter=shielded)
+
+    _, eps = run(per_plant=False)
+    assert eps[0].violation == "heatup_rate"
+    shield, eps = run(per_plant=True)
+    assert eps[0].violation is None and eps[0].steps == 120
+    limits_named = {r.env: set() for r in shield.interventions}
+    for r in shield.interventions:
+        limits_named[r.env].add(r.limit)
+    assert "heatup_rate" in limits_named.get(0, set())
+    assert "heatup_rate" not in limits_named.get(1, set())
+
+
+def test_the_configurations_limit_given_per_plant_decides_the_same() -> None:
+    plant = Plant(2)
+    plant.reset(level_pct=50.0, pressure_kgcm2=26.0, temperature_c=80.0)
+    plant.step([0.5, 0.5, 0.4, 0.0, 0.2], seconds=1800)
+    proposal = np.array([[0.5, 0.5, 1.0, 0.0, 0.0], [0.5, 0.5, 0.4, 0.0, 0.2]])
+    by_config = shield_for(TECH_SPEC_HEATUP_RATE_C_PER_H).decide(plant, proposal)
+    given = np.full(2, TECH_SPEC_HEATUP_RATE_C_PER_H)
+    per_plant = shield_for(None).decide(plant, proposal, rate_limits=given)
+    assert by_config.intervened.any()
+    assert by_config.setpoints.tobytes() == per_plant.setpoints.tobytes()
+    assert by_config.intervened.tolist() == per_plant.intervened.tolist()
+    assert [r.as_dict() for r in by_config.interventions] == [
+        r.as_dict() for r in per_plant.interventions
+    ]
+
+
+@pytest.mark.parametrize(
+    ("limits", "message"),
+    [
+        ([28.0], r"rate_limits: 1 values for 2 plants"),
+        ([28.0, -5.0], r"rate_limits: -5.0 °C/h: each must be a finite number > 0, or NaN"),
+        ([np.inf, np.nan], r"rate_limits: inf °C/h"),
+    ],
+)
+def test_rate_limits_are_checked(limits: list[float], message: str) -> None:
+    plant = Plant(2)
+    plant.reset(level_pct=50.0, pressure_kgcm2=26.0, temperature_c=80.0)
+    with pytest.raises(ValueError, match=message):
+        Shield().decide(plant, np.full((2, 5), 0.5), rate_limits=limits)

@@ -58,3 +58,30 @@ def test_sac_stores_the_executed_action() -> None:
     assert venv.shield.stats()["interventions"] >= 1
     stored = model.replay_buffer.actions[:40, 0]
     assert np.allclose(stored, np.concatenate(venv.ran), atol=1e-6)
+
+
+def test_gym_wrapper_keeps_the_episodes_own_rate_limit() -> None:
+    """A limit drawn for one episode (a reset option, as the wide task's) is kept, though
+    the environment was built without one."""
+    heat = np.array([0.0, 0.0, -0.2, -1.0, -0.6], dtype=np.float32)  # heater on, RHR Hx shut
+    options = {
+        "initial_condition": {"pressure_kgcm2": 26.0, "level_pct": 50.0, "temperature_c": 80.0},
+        "target": {"pressure_kgcm2": 27.0, "level_pct": 50.0, "temperature_c": 120.0},
+        "heatup_rate_limit_c_per_h": 28.0,
+    }
+    raw = HeatupEnv()
+    raw.reset(seed=0, options=options)
+    for _ in range(120):
+        _, _, terminated, _, info = raw.step(heat)
+        if terminated:
+            break
+    assert info["violation"] == "heatup_rate", "unshielded, this drive must break the limit"
+    env = ShieldWrapper(HeatupEnv())
+    env.reset(seed=0, options=options)
+    limits = set()
+    for _ in range(120):
+        _, _, terminated, _, info = env.step(heat)
+        assert not terminated and info["violation"] is None
+        if info["shield_intervened"]:
+            limits.add(info["shield"]["limit"])
+    assert "heatup_rate" in limits

@@ -105,7 +105,8 @@ class ShieldConfig:
     """Required distance below the heat-up-rate limit (rise in any hour) [°C]."""
     heatup_rate_limit_c_per_h: float | None = None
     """The heat-up-rate limit to keep [°C/h]; None: none (the environment's, when the shield
-    is built from an environment that has one)."""
+    is built from an environment that has one). A decision given ``rate_limits`` (one per
+    live plant: the wide task draws one per episode) keeps those instead."""
     blends: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
     """Fractions of the way from the proposal to the recovery action tried, in order."""
     models: tuple[dict[str, float], ...] = field(default_factory=robustness_corners)
@@ -173,6 +174,9 @@ class Recovery:
         self.gains = PIGains(pt_margin_kgcm2=config.recovery_pt_margin_kgcm2)
         self.pi = PIController(self.gains)
         self.targets = np.zeros((0, 3))
+        self.clone_rate_limits: NDArray[np.float64] | None = None
+        """Each clone's heat-up-rate limit [°C/h] (NaN: none) for the prediction under way,
+        set by ``Shield.check``; None: the configuration's for every clone."""
 
     def start(self, values: NDArray[np.float64], setpoints: NDArray[np.float64]) -> None:
         """Latch targets from (n, 3) values (P [kg/cm²], V [%], T [°C]) and start from the
@@ -194,8 +198,14 @@ class Recovery:
         self.pi.integral = np.zeros((values.shape[0], 3))
         del setpoints
 
-    def act(self, values: NDArray[np.float64], rise_c: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Setpoints in [0, 1], (n, 5), for (n, 3) values and the rise over the last hour."""
+    def act(
+        self,
+        values: NDArray[np.float64],
+        rise_c: NDArray[np.float64],
+        rate_limits: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
+        """Setpoints in [0, 1], (n, 5), for (n, 3) values and the rise over the last hour,
+        under (n,) heat-up-rate limits [°C/h] (NaN: none; None: the configuration's)."""
         obs = {
             "observation": np.zeros((values.shape[0], len(mdp.FEATURES)), dtype=np.float32),
             "achieved_goal": mdp.normalize_goal(values),
@@ -203,18 +213,45 @@ class Recovery:
         }
         action = np.asarray(self.pi(obs), dtype=np.float64)
         sp = mdp.setpoints_from_actions(action)
-        limit = self.config.heatup_rate_limit_c_per_h
-        if limit is not None:
+        limit = (
+            config_rate_limits(self.config, values.shape[0]) if rate_limits is None else rate_limits
+        )
+        limited = ~np.isnan(limit)
+        if limited.any():
             # fully open 4 °C below the limit, from 12 °C below it
             opening = np.clip((rise_c - (limit - 12.0)) / 8.0, 0.0, 1.0)
-            sp[:, 3] = np.maximum(sp[:, 3], opening)
+            sp[:, 3] = np.where(limited, np.maximum(sp[:, 3], opening), sp[:, 3])
         return sp
 
     def __call__(self, clones: Plant, interval: int) -> NDArray[np.float64]:
         values = _values(clones)
         if interval == 0:
             self.start(values, clones.setpoints)
-        return self.act(values, clones.temperature_rise_last_hour_c)
+        limits = self.clone_rate_limits
+        if limits is not None and limits.shape != (clones.n,):
+            raise ValueError(f"Recovery: {limits.shape[0]} clone rate limits for {clones.n} clones")
+        return self.act(values, clones.temperature_rise_last_hour_c, limits)
+
+
+def config_rate_limits(config: ShieldConfig, n: int) -> NDArray[np.float64]:
+    """(n,) the configuration's heat-up-rate limit for n plants [°C/h] (NaN: none)."""
+    limit = config.heatup_rate_limit_c_per_h
+    return np.full(n, np.nan if limit is None else float(limit))
+
+
+def check_rate_limits(rate_limits: ArrayLike, n: int) -> NDArray[np.float64]:
+    """(n,) heat-up-rate limits [°C/h], one per live plant, NaN for none (as
+    ``HeatupCore.rate_limits`` keeps them); a clear error for anything else."""
+    limits = np.asarray(rate_limits, dtype=np.float64).reshape(-1)
+    if limits.shape != (n,):
+        raise ValueError(f"rate_limits: {limits.shape[0]} values for {n} plants")
+    bad = ~np.isnan(limits) & ~(np.isfinite(limits) & (limits > 0.0))
+    if bad.any():
+        value = limits[np.flatnonzero(bad)[0]]
+        raise ValueError(
+            f"rate_limits: {value} °C/h: each must be a finite number > 0, or NaN for none"
+        )
+    return limits
 
 
 def _values(plant: Plant) -> NDArray[np.float64]:
@@ -367,22 +404,42 @@ class Shield:
             recovery_s=self.config.recovery_s,
         )
 
-    def check(self, plant: Plant, hold: ArrayLike, indices: ArrayLike | None = None) -> Check:
+    def check(
+        self,
+        plant: Plant,
+        hold: ArrayLike,
+        indices: ArrayLike | None = None,
+        rate_limits: ArrayLike | None = None,
+    ) -> Check:
         """The verdict on (M, C, 5) setpoints held for ``hold_s`` then recovered, for the
-        live plants ``indices`` (default all)."""
+        live plants ``indices`` (default all), each under its heat-up-rate limit:
+        ``rate_limits`` (n,) one per plant of ``plant`` [°C/h], NaN for none; None: the
+        configuration's for all."""
         idx = np.arange(plant.n) if indices is None else np.atleast_1d(np.asarray(indices))
         idx = idx.astype(np.intp)
+        limits = (
+            config_rate_limits(self.config, plant.n)
+            if rate_limits is None
+            else check_rate_limits(rate_limits, plant.n)
+        )[idx]
         h = np.asarray(hold, dtype=np.float64)
         engine = self._first if h.shape[1] == 1 else self._second
-        pred = self.predict(plant, h, idx, engine)
-        return self._verdict(plant, idx, pred, h.shape[1])
+        self.recovery.clone_rate_limits = np.repeat(limits, h.shape[1] * len(self.models))
+        try:
+            pred = self.predict(plant, h, idx, engine)
+        finally:
+            self.recovery.clone_rate_limits = None
+        return self._verdict(idx, pred, h.shape[1], limits)
 
-    def _verdict(self, plant: Plant, idx: NDArray[np.intp], pred: Prediction, c: int) -> Check:
+    def _verdict(
+        self, idx: NDArray[np.intp], pred: Prediction, c: int, limits: NDArray[np.float64]
+    ) -> Check:
         e = len(self.models)
         m = idx.size
         margin = pred.margin.copy()  # (M, C*E, S, L)
-        if self.config.heatup_rate_limit_c_per_h is None:  # a large finite margin keeps
-            margin[..., 4] = 1e9  # slopes finite
+        # each live plant's own limit; none: a large finite margin keeps slopes finite
+        lim = limits[:, None, None]
+        margin[..., 4] = np.where(np.isnan(lim), 1e9, lim - pred.rise_last_hour_c)
         required = self._required
         tt = self._crossing_times(pred, margin, required).reshape(m, c, e, len(SHIELD_LIMITS))
         tt = tt.min(axis=2)
@@ -425,9 +482,11 @@ class Shield:
         plant: Plant,
         proposed: ArrayLike,
         active: ArrayLike | None = None,
+        rate_limits: ArrayLike | None = None,
     ) -> Decision:
         """The setpoints to execute for proposed (n, 5) setpoints in [0, 1] (clipped); plants
-        that are not ``active`` (or no longer valid) pass unchanged and are not counted."""
+        that are not ``active`` (or no longer valid) pass unchanged and are not counted.
+        ``rate_limits``: each plant's heat-up-rate limit (see ``check``)."""
         prop = np.clip(np.asarray(proposed, dtype=np.float64).reshape(plant.n, 5), 0.0, 1.0)
         mask = plant.valid.copy()
         if active is not None:
@@ -439,17 +498,22 @@ class Shield:
         if idx.size == 0:
             return Decision(out, intervened, records)
         self.decisions += idx.size
-        first = self.check(plant, prop[idx, None, :], idx)
+        limits = (
+            config_rate_limits(self.config, plant.n)
+            if rate_limits is None
+            else check_rate_limits(rate_limits, plant.n)
+        )
+        first = self.check(plant, prop[idx, None, :], idx, limits)
         bad = idx[~first.safe[:, 0]]
         if bad.size:
             values = _values(plant)[bad]
             self.recovery.start(values, prop[bad])
-            rec = self.recovery.act(values, plant.temperature_rise_last_hour_c[bad])
+            rec = self.recovery.act(values, plant.temperature_rise_last_hour_c[bad], limits[bad])
             blends = np.asarray(self.config.blends)
             cand = (1.0 - blends)[None, :, None] * prop[bad, None, :] + (
                 blends[None, :, None] * rec[:, None, :]
             )
-            second = self.check(plant, cand, bad)
+            second = self.check(plant, cand, bad, limits)
             # no blend safe: try the escapes too (a third check, only for those plants)
             stuck = np.flatnonzero(~second.safe.any(axis=1))
             n_blend = blends.size
@@ -462,7 +526,7 @@ class Shield:
             worst = np.concatenate([second.worst_margin, never], axis=1)
             cand = np.concatenate([cand, escape_actions(rec)], axis=1)
             if stuck.size:
-                third = self.check(plant, cand[stuck, n_blend:], bad[stuck])
+                third = self.check(plant, cand[stuck, n_blend:], bad[stuck], limits)
                 safe_all[stuck, n_blend:] = third.safe
                 limit_safe[stuck, n_blend:] = third.limit_safe
                 lasting[stuck, n_blend:] = third.time_to_limit_s
@@ -529,13 +593,17 @@ class Shield:
         }
 
     def filter_actions(
-        self, plant: Plant, action: ArrayLike, active: ArrayLike | None = None
+        self,
+        plant: Plant,
+        action: ArrayLike,
+        active: ArrayLike | None = None,
+        rate_limits: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float32], Decision]:
         """``decide`` in the environment's action units: (n, 5) or (5,) actions in [−1, 1]
         -> the actions to execute (exactly the given ones where the shield accepts them)."""
         a = np.asarray(action, dtype=np.float32)
         batch = a.reshape(plant.n, 5)
-        decision = self.decide(plant, mdp.setpoints_from_actions(batch), active)
+        decision = self.decide(plant, mdp.setpoints_from_actions(batch), active, rate_limits)
         out = batch.copy()
         changed = decision.intervened
         out[changed] = mdp.actions_from_setpoints(decision.setpoints[changed])
@@ -615,6 +683,7 @@ __all__: Sequence[str] = (
     "Shield",
     "ShieldConfig",
     "ShieldedController",
+    "check_rate_limits",
     "robustness_corners",
     "shield_for",
 )

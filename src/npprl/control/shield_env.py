@@ -35,8 +35,8 @@ def _core(env: Any) -> HeatupCore:
 class ShieldWrapper(
     gym.Wrapper[dict[str, NDArray[np.float32]], NDArray[np.float32], Any, NDArray[np.float32]]
 ):
-    """``npprl/Heatup-v0`` with every action shielded (the environment's own heat-up-rate
-    limit, if it has one, is kept too)."""
+    """``npprl/Heatup-v0`` with every action shielded, each episode's heat-up-rate limit
+    (the environment's, or the one its reset options or task drew) kept too."""
 
     def __init__(self, env: gym.Env[Any, Any], shield: Shield | None = None) -> None:
         super().__init__(env)
@@ -47,7 +47,9 @@ class ShieldWrapper(
         self, action: NDArray[np.float32]
     ) -> tuple[dict[str, NDArray[np.float32]], SupportsFloat, bool, bool, dict[str, Any]]:
         executed, decision = self.shield.filter_actions(
-            self.core.plant, np.asarray(action, dtype=np.float32).reshape(1, 5)
+            self.core.plant,
+            np.asarray(action, dtype=np.float32).reshape(1, 5),
+            rate_limits=self.core.rate_limits,
         )
         obs, reward, terminated, truncated, info = self.env.step(executed[0])
         info = dict(info)
@@ -59,7 +61,9 @@ class ShieldWrapper(
 
 
 class ShieldedVecEnv(VecEnvWrapper):
-    """A ``SB3HeatupVecEnv`` with every action shielded; ``infos[i]["executed_action"]``."""
+    """A ``SB3HeatupVecEnv`` with every action shielded, each plant under its episode's
+    heat-up-rate limit (the wide task draws one for some episodes);
+    ``infos[i]["executed_action"]``."""
 
     def __init__(self, venv: VecEnv, shield: Shield | None = None) -> None:
         super().__init__(venv)
@@ -74,7 +78,9 @@ class ShieldedVecEnv(VecEnvWrapper):
 
     def step_async(self, actions: np.ndarray) -> None:
         executed, decision = self.shield.filter_actions(
-            self.core.plant, np.asarray(actions, dtype=np.float32)
+            self.core.plant,
+            np.asarray(actions, dtype=np.float32),
+            rate_limits=self.core.rate_limits,
         )
         self._executed = executed
         self._intervened = decision.intervened

@@ -115,7 +115,7 @@ def _filter(guard: Shield) -> ActionFilter:
     def apply(
         actions: NDArray[np.float32], core: HeatupCore, active: NDArray[np.bool_]
     ) -> NDArray[np.float32]:
-        return guard.filter_actions(core.plant, actions, active)[0]
+        return guard.filter_actions(core.plant, actions, active, core.rate_limits)[0]
 
     return apply
 
