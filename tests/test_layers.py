@@ -12,7 +12,8 @@ LAYERS = (
     ("protocol", "files", "plant"),
     ("registration", "envs"),
     ("baselines", "deploy"),
-    ("control", "agents"),
+    ("control",),
+    ("agents",),  # trains with the shield in the loop (control.shield_env)
     ("explain",),
     ("evaluation",),
     ("console", "bench", "sweep"),

@@ -92,6 +92,10 @@ class TrainPreset:
     """Part of the agent: each decision moves every device only this fraction of the way
     from where it is to where the actor asks (npprl.control.command); 1: no filter. Trained
     with it in the loop and kept in actor.json, so every deployment applies it."""
+    shield: bool = False
+    """Train with the safety shield in the loop (npprl.control.shield_env, each episode's
+    heat-up-rate limit kept); the replay buffer stores the action that ran. Validation and
+    test run the agent alone, as it ships."""
 
     def __post_init__(self) -> None:
         self._check_types()

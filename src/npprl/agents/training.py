@@ -33,8 +33,10 @@ from npprl.agents.actor import ActorPolicy, command_of
 from npprl.agents.buffers import NpprlHerReplayBuffer, PaperHerReplayBuffer
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
+from npprl.agents.shielded import ExecutedActionSAC
 from npprl.agents.smoothness import RememberingDictReplayBuffer
 from npprl.agents.vec_env import SB3HeatupVecEnv
+from npprl.control.shield_env import ShieldedVecEnv
 from npprl.envs import mdp
 from npprl.envs.mdp import filtered
 from npprl.envs.rollout import run_episodes, summarize
@@ -120,7 +122,8 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
             # relabelled rewards need the device cost the operator reward charged
             "copy_info_dict": preset.reward == "operator",
         }
-    model = SAC(
+    learner = ExecutedActionSAC if preset.shield else SAC
+    model = learner(
         policy,
         env,
         learning_rate=preset.learning_rate,
@@ -463,7 +466,7 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         if not run.last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {run.last}")
     run.checkpoints.mkdir(parents=True, exist_ok=True)
-    env = SB3HeatupVecEnv(
+    plants = SB3HeatupVecEnv(
         num_envs=preset.n_envs,
         observe_devices=preset.observe_devices,
         observe_rate_limit=preset.observe_rate_limit,
@@ -472,7 +475,8 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         command_gain=preset.command_gain,
         device_cost_weight=preset.device_cost_weight,
     )
-    env.seed(seed)
+    plants.seed(seed)
+    env: VecEnv = ShieldedVecEnv(plants) if preset.shield else plants
     state = RunState()
     if resume:
         saved = TrainPreset.from_toml(run.root / "config.toml")
