@@ -384,7 +384,7 @@ class ConsoleSession:
         time to the nearest limit of P, V and T under it."""
         plant = self.core.plant
         if self.shield_on and plant.valid[0]:
-            decision = self.shield.decide(plant, setpoints[None])
+            decision = self.shield.decide(plant, setpoints[None], rate_limits=self.core.rate_limits)
             setpoints = decision.setpoints[0]
             if decision.interventions:
                 self.shield_last = decision.interventions[0].as_dict()
