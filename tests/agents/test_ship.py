@@ -83,3 +83,58 @@ def test_shipping_an_unfinished_run_says_what_is_missing(
     with pytest.raises(FileNotFoundError, match=r"eval\.json missing"):
         ship_module.ship(run, "trial", base=tmp_path)
     assert not (tmp_path / "package").exists()  # nothing half-shipped
+
+
+def test_a_command_filter_can_be_built_into_the_shipped_actor(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--command-gain``: the shipped actor is the run's network with the filter, in
+    PyTorch and ONNX alike; the card says the run's test was of the network alone."""
+    import numpy as np
+
+    from npprl.agents.actor import ActorPolicy
+    from npprl.envs.heatup import HeatupEnv
+
+    run = _finished_run(tmp_path)
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    plain = ship_module.ship(run, "plain", base=tmp_path)
+    filtered = ship_module.ship(run, "filtered", base=tmp_path, command_gain=0.5)
+    card = json.loads((filtered / "card.json").read_text())
+    assert card["command_gain_added_at_ship"] == 0.5 and "network alone" in card["test_of"]
+    assert "command_gain_added_at_ship" not in json.loads((plain / "card.json").read_text())
+    assert json.loads((filtered / "actor.json").read_text())["command_gain"] == 0.5
+    assert (filtered / "actor.pt").read_bytes() == (plain / "actor.pt").read_bytes()
+    a, b = ActorPolicy.load(plain), ActorPolicy.load(filtered)
+    env = HeatupEnv(observe_devices=True, observe_rate_limit=True)
+    obs, _ = env.reset(seed=3)
+    raw, _ = a.predict(obs, deterministic=True)
+    out, _ = b.predict(obs, deterministic=True)
+    column = env.config.observation_names.index("charging_position")
+    here = 2.0 * obs["observation"][column : column + 5] - 1.0
+    assert np.allclose(out, here + 0.5 * (raw - here), atol=1e-6)
+    onnx = load_onnx(filtered / "actor.onnx")
+    assert np.allclose(onnx.predict(obs)[0], out, atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("gain", "card", "message"),
+    [
+        (0.0, {}, r"command_gain = 0.0"),
+        (0.5, {"command_gain": 0.5}, r"trained with its own command filter \(command_gain = 0.5\)"),
+        (0.5, {"observe_devices": False}, r"command_gain"),
+    ],
+)
+def test_a_bad_ship_command_gain_is_refused_before_anything_is_written(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    gain: float,
+    card: dict,
+    message: str,  # type: ignore[type-arg]
+) -> None:
+    run = _finished_run(tmp_path)
+    path = run / "actor" / "actor.json"
+    path.write_text(json.dumps({**json.loads(path.read_text()), **card}))
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    with pytest.raises(ValueError, match=message):
+        ship_module.ship(run, "trial", base=tmp_path, command_gain=gain)
+    assert not (tmp_path / "package").exists()

@@ -1,6 +1,6 @@
 """Ship a trained run's actor as the package's pretrained agent.
 
-    python -m npprl.agents.ship runs/fast-seed0 [--name fast]
+    python -m npprl.agents.ship runs/fast-seed0 [--name fast] [--command-gain 0.5]
 
 Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/``, exports
 ``actor.onnx`` from them (``npprl export``: the agent without PyTorch) and writes
@@ -9,6 +9,13 @@ evaluation (from RUN/eval.json), so that the shipped weights say how they were m
 the recorded command that lie under the folder it is run from are written relative to it
 (``sweeps/x``, not ``/home/me/npprl/sweeps/x``): the card says how to repeat the run from a
 clone, and does not carry the trainer's home folder.
+
+``--command-gain G`` ships the actor with the command filter of ``npprl.control.command``
+built in (``actor.json``'s ``command_gain``: each decision moves every device G of the way
+from where it is to the network's command), for a run trained without one: the network is
+the run's, the agent that acts is network plus filter, in PyTorch and in the ONNX graph
+alike. The card records the gain and that the run's test (``test``) was of the network
+alone.
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from npprl.agents.actor import ActorPolicy
+from npprl.agents.actor import ActorPolicy, command_of
 from npprl.agents.onnx_export import export
 from npprl.registration import ENV_ID
 
@@ -41,8 +48,11 @@ def _copy_json(source: Path, target: Path, key: str, base: Path) -> None:
     target.write_text(json.dumps(data, indent=2) + "\n")
 
 
-def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
-    """Copy ``run``'s actor into the package as ``name``; paths relative to ``base`` (cwd)."""
+def ship(
+    run: Path, name: str = "fast", base: Path | None = None, command_gain: float | None = None
+) -> Path:
+    """Copy ``run``'s actor into the package as ``name``; paths relative to ``base`` (cwd);
+    with ``command_gain``, the command filter built into the shipped actor (module doc)."""
     base = Path.cwd() if base is None else base
     actor = run / "actor"
     for required in (
@@ -53,10 +63,22 @@ def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
     ):
         if not required.exists():
             raise FileNotFoundError(f"{required} missing: is {run} a finished npprl train run?")
+    actor_card = json.loads((actor / "actor.json").read_text())
+    if command_gain is not None:
+        trained, _ = command_of(actor_card)
+        if trained != 1.0:
+            raise ValueError(
+                f"--command-gain {command_gain}: {run} was trained with its own command filter "
+                f"(command_gain = {trained}), which it ships with; a second one is refused"
+            )
+        actor_card["command_gain"] = command_gain
+        command_of(actor_card)  # the gain's range, and the device positions it needs
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
-    _copy_json(actor / "actor.json", target / "actor.json", "command", base)
+    if isinstance(actor_card.get("command"), str):
+        actor_card["command"] = portable(actor_card["command"], base)
+    (target / "actor.json").write_text(json.dumps(actor_card, indent=2) + "\n")
     export(ActorPolicy.load(target), target / "actor.onnx")
     for file in ("values.json", "values.pt"):  # the value split (npprl fit-values), if fitted
         if not (actor / file).exists():  # never leave another agent's split beside this one
@@ -82,6 +104,14 @@ def ship(run: Path, name: str = "fast", base: Path | None = None) -> Path:
         "best_validation_success": evaluation.get("best_validation_success"),
         "test": evaluation["test"],
         "test_seeds": evaluation["test_seeds"],
+        **(
+            {}
+            if command_gain is None
+            else {
+                "command_gain_added_at_ship": command_gain,
+                "test_of": "the network alone, before the command filter was added",
+            }
+        ),
     }
     (target / "card.json").write_text(json.dumps(card, indent=2) + "\n")
     return target
@@ -91,8 +121,15 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path)
     parser.add_argument("--name", default="fast")
+    parser.add_argument(
+        "--command-gain",
+        type=float,
+        metavar="G",
+        help="build the command filter into the shipped actor: each decision moves every "
+        "device G (0.01-1) of the way to the network's command (a run trained without one)",
+    )
     args = parser.parse_args(argv)
-    print(f"shipped {args.run} as {ship(args.run, args.name)}")
+    print(f"shipped {args.run} as {ship(args.run, args.name, command_gain=args.command_gain)}")
 
 
 if __name__ == "__main__":
