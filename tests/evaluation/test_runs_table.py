@@ -113,3 +113,24 @@ def test_runs_are_labelled_and_the_table_fills_a_documents_section(tmp_path: Pat
         main([*map(str, runs), "--names", "one"])
     with pytest.raises(SystemExit):
         main([str(runs[0]), "--fill", f"{doc}:missing-section"])
+
+
+def test_another_evaluation_folder_of_the_same_runs_is_read_by_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--evaluation FOLDER``: the same runs evaluated another way (e.g. with a command
+    filter) side by side with their own validation; a path instead of a name is refused."""
+    run = _fake_run(tmp_path, "run0", {"table1": 0.5}, 1.0, 0.9, travel=8.0)
+    (run / "evaluation-gain0.5").mkdir()
+    metrics = {"success_rate": 0.75, "violation_rate": 0.0, "device_travel_mean": 3.0}
+    (run / "evaluation-gain0.5" / "table1.json").write_text(json.dumps({"metrics": metrics}))
+    none = str(tmp_path / "none.json")
+    main([str(run), "--results", none])
+    assert "| table1 | — | — | 50%, 0%, 8.0 |" in capsys.readouterr().out
+    main([str(run), "--results", none, "--evaluation", "evaluation-gain0.5"])
+    out = capsys.readouterr().out
+    assert "| table1 | — | — | 75%, 0%, 3.0 |" in out and "| run0 | 100% (10) | 90% |" in out
+    for bad in ("../elsewhere", "."):
+        with pytest.raises(SystemExit):
+            main([str(run), "--evaluation", bad])
+        assert "a folder name inside each run" in capsys.readouterr().err

@@ -3,7 +3,7 @@
     make evaluate CONTROLLER=RUN EVAL_OUT=RUN/evaluation        # per run, first
     npprl evaluate --controller RUN --suite S --shield --json RUN/evaluation/S-shield.json
     python -m npprl.evaluation.runs_table RUN [RUN ...] [--results docs/results.json] [--iqm]
-        [--time] [--names NAME ...] [--fill docs/results.md:SECTION]
+        [--time] [--names NAME ...] [--evaluation FOLDER] [--fill docs/results.md:SECTION]
 
 Prints one markdown table: per suite, each run's success, violations and device travel per
 episode, and with ``--time`` the median time to all three objectives
@@ -15,7 +15,9 @@ rliable) adds, per suite and over all seven, the runs' interquartile mean of suc
 95% stratified bootstrap interval, the mean and the worst run; per suite, the same for their
 device travel (with the IQM as a multiple of the PI's); and the gap between each run's last
 and best validation. ``--names`` labels the runs (default: their
-folder names); ``--fill DOC:SECTION`` writes the output between ``<!-- begin:SECTION -->`` and
+folder names); ``--evaluation FOLDER`` reads each run's suites from RUN/FOLDER instead of
+RUN/evaluation (e.g. ``evaluation-gain0.5``: the same runs evaluated with ``--command-gain
+0.5``); ``--fill DOC:SECTION`` writes the output between ``<!-- begin:SECTION -->`` and
 ``<!-- end:SECTION -->`` of DOC instead of printing it (how docs/results.md's tables of runs
 are made).
 """
@@ -29,6 +31,9 @@ from pathlib import Path
 from typing import Any
 
 from npprl.evaluation.suites import SUITES
+
+EVALUATION = "evaluation"
+"""Each run's folder of suite results (``make evaluate ... EVAL_OUT=RUN/evaluation``)."""
 
 BASELINES = ("PI", "agent (SAC+HER)")
 
@@ -73,7 +78,11 @@ def cell(metrics: dict[str, Any] | None, time: bool = False) -> str:
 
 
 def table(
-    runs: list[Path], results: Path, names: list[str] | None = None, time: bool = False
+    runs: list[Path],
+    results: Path,
+    names: list[str] | None = None,
+    time: bool = False,
+    folder: str = EVALUATION,
 ) -> str:
     baseline = _baseline(results)
     names = names or [r.name for r in runs]
@@ -81,7 +90,7 @@ def table(
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for suite in SUITES:
         for shield in (False, True):
-            files = [r / "evaluation" / f"{suite}{'-shield' if shield else ''}.json" for r in runs]
+            files = [r / folder / f"{suite}{'-shield' if shield else ''}.json" for r in runs]
             if shield and not any(f.exists() for f in files):
                 continue
             base = [
@@ -117,18 +126,19 @@ def iqm_table(
     reps: int = 2000,
     names: list[str] | None = None,
     results: Path | None = None,
+    folder: str = EVALUATION,
 ) -> str:
     """The runs' success per suite as rliable's IQM [95% CI], mean and worst run, then their
     device travel per suite the same way (IQM [95% CI], as a multiple of the PI's in
     ``results`` where it has the suite, median, the most of any run); every run needs every
-    suite's RUN/evaluation/SUITE.json."""
+    suite's RUN/FOLDER/SUITE.json."""
     import numpy as np
 
     names = names or [r.name for r in runs]
 
     from npprl.evaluation.stats import iqm_by_task
 
-    loaded = {(r, s): _metrics(_file(r, s)) for r in runs for s in SUITES}
+    loaded = {(r, s): _metrics(r / folder / f"{s}.json") for r in runs for s in SUITES}
     missing = [f"{r.name}/{s}" for (r, s), m in loaded.items() if m is None]
     if missing:
         raise ValueError(f"--iqm needs every suite of every run; missing: {', '.join(missing)}")
@@ -177,10 +187,6 @@ def iqm_table(
     return "\n".join(lines)
 
 
-def _file(run: Path, suite: str) -> Path:
-    return run / "evaluation" / f"{suite}.json"
-
-
 def _last_minus_best(run: Path) -> float | None:
     try:
         evaluation = json.loads((run / "eval.json").read_text())
@@ -204,10 +210,18 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--names", nargs="+", help="a label per run (default: folder names)")
     parser.add_argument(
+        "--evaluation",
+        default=EVALUATION,
+        metavar="FOLDER",
+        help="read each run's suites from RUN/FOLDER (default: evaluation)",
+    )
+    parser.add_argument(
         "--fill", metavar="DOC:SECTION", help="write into DOC's generated SECTION instead"
     )
     args = parser.parse_args(argv)
     missing = [str(r) for r in args.runs if not r.is_dir()]
+    if Path(args.evaluation).name != args.evaluation or args.evaluation in ("", ".", ".."):
+        parser.error(f"--evaluation {args.evaluation!r}: a folder name inside each run")
     if missing:
         parser.error(f"not a run folder: {', '.join(missing)}")
     if args.names is not None and len(args.names) != len(args.runs):
@@ -219,9 +233,11 @@ def main(argv: list[str] | None = None) -> None:
         if not sep or not section or not doc.is_file():
             parser.error(f"--fill {args.fill}: need DOC:SECTION with DOC an existing file")
     try:
-        text = table(args.runs, args.results, args.names, args.time)
+        text = table(args.runs, args.results, args.names, args.time, args.evaluation)
         if args.iqm:
-            text += "\n\n" + iqm_table(args.runs, names=args.names, results=args.results)
+            text += "\n\n" + iqm_table(
+                args.runs, names=args.names, results=args.results, folder=args.evaluation
+            )
     except ValueError as exc:
         parser.error(str(exc))
     if doc is None:
