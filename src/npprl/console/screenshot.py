@@ -51,7 +51,12 @@ def main(argv: list[str] | None = None) -> None:
         page = browser.new_page(viewport={"width": 1300, "height": 1200})
         page.goto(f"http://127.0.0.1:{port}/?token={app.state.token}")
         page.wait_for_function("window.consoleState && window.consoleState.trend_points > 10")
-        page.wait_for_timeout(1500)  # the Why panel's first explanation
+        # the Why panel's first explanation (an attribution per device: seconds on a busy
+        # machine, where a fixed wait photographed an empty panel)
+        page.wait_for_function(
+            "document.getElementById('why-when').textContent.includes('completeness')",
+            timeout=120_000,
+        )
         args.out.parent.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(args.out))
         browser.close()
