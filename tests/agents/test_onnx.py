@@ -40,7 +40,7 @@ def test_cli_export_matches_torch_within_1e_5(
 
 
 def test_the_shipped_onnx_files_are_the_shipped_actors() -> None:
-    for name in ("fast", "fast-0.4", "fast-noher"):
+    for name in ("fast", "fast-0.5", "fast-0.4", "fast-noher"):
         runtime = load_onnx_pretrained(name)
         assert max_difference(load_pretrained(name), runtime.path, envs=4, steps=20) < 1e-5
     # built from the weights, deterministically: the shipped file is what export writes today

@@ -77,3 +77,7 @@ def test_model_card_states_what_the_shipped_card_says() -> None:
         p.numel() for n, p in load_pretrained().actor.named_parameters() if "log_std" not in n
     )
     assert f"{params:,} parameters" in text
+    gain = load_pretrained().actor.command_gain
+    assert gain == card.get("command_gain_added_at_ship", gain)
+    if gain < 1.0:  # the filter is part of the agent: the card says so
+        assert f"`command_gain = {gain}`" in text and f"--command-gain {gain}" in text

@@ -21,6 +21,7 @@ def _finished_run(root: Path, values: bool = False) -> Path:
     command = f"npprl sweep trial seed0 (sweep {root / 'sweeps' / 'wide'})"
     shutil.copy2(pretrained_dir() / "actor.pt", run / "actor" / "actor.pt")
     card = json.loads((pretrained_dir() / "actor.json").read_text())
+    card.pop("command_gain", None)  # the run's own actor: the filter is added when shipped
     (run / "actor" / "actor.json").write_text(json.dumps({**card, "command": command}))
     source = pretrained_card()
     config = {k: source["versions"][k] for k in ("npprl", "stable_baselines3", "torch", "python")}

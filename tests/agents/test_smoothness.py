@@ -11,7 +11,15 @@ from npprl.agents.smoothness import SmoothActorOptimizer, smoothness_loss
 from npprl.agents.training import build_model
 from npprl.agents.vec_env import SB3HeatupVecEnv
 
-SMALL = FAST.replace(n_envs=2, learning_starts=800, buffer_size=3000, gradient_steps=1)
+# without the terms (fast has them since npprl 0.6); each test adds the weights it needs
+SMALL = FAST.replace(
+    n_envs=2,
+    learning_starts=800,
+    buffer_size=3000,
+    gradient_steps=1,
+    smooth_temporal=0.0,
+    smooth_spatial=0.0,
+)
 
 
 def _trained(preset, steps: int = 1000):  # type: ignore[no-untyped-def]

@@ -130,10 +130,12 @@ def test_a_version_1_plan_means_the_presets_of_its_time(tmp_path: Path) -> None:
     )
     loaded = plans.load_plan(tmp_path)
     by_variant = {t.variant: loaded.preset_for(t) for t in loaded.trials}
-    # npprl 0.4's fast: HER future on the whole task; a variant changes that, not 0.5's fast
-    assert loaded.base_preset == FAST.replace(her="future", task="whole")
-    assert by_variant["her-paper"] == FAST.replace(task="whole")
-    assert by_variant["task-wide_her-paper"] == FAST
+    # npprl 0.4's fast: HER future on the whole task, no smoothness; a variant changes that,
+    # not today's fast
+    fast_05 = FAST.replace(smooth_temporal=0.0, smooth_spatial=0.0)  # 0.6 made fast smooth
+    assert loaded.base_preset == fast_05.replace(her="future", task="whole")
+    assert by_variant["her-paper"] == fast_05.replace(task="whole")
+    assert by_variant["task-wide_her-paper"] == fast_05
     data = {**_version_1(plans.SweepPlan("fast", (0,), {"base": {}}, 10, 1)), "preset": "mine"}
     (tmp_path / "sweep.json").write_text(json.dumps(data))
     with pytest.raises(ValueError, match="version 1, preset 'mine': its presets were fast, paper"):
@@ -159,7 +161,8 @@ def test_a_resume_after_the_preset_changed_trains_what_was_planned(
     assert main([*argv, "--address", "127.0.0.1:1"]) == 0
     assert "has changed since" in capsys.readouterr().err
     (plan,) = ran
-    assert plan.preset_for(plan.trials[0]) == FAST.replace(her="off", task="whole")
+    fast_05 = FAST.replace(smooth_temporal=0.0, smooth_spatial=0.0)  # 0.6 made fast smooth
+    assert plan.preset_for(plan.trials[0]) == fast_05.replace(her="off", task="whole")
     saved = json.loads((out / "sweep.json").read_text())
     assert saved["version"] == plans.PLAN_VERSION and saved["base"]["task"] == "whole"
     # other options are still refused, and nothing is trained

@@ -268,6 +268,11 @@ FAST = TrainPreset(
     task="wide",
     # npprl 0.4: a heat-up-rate limit on some whole-task episodes, and its margin observed
     observe_rate_limit=True,
+    # npprl 0.6: CAPS action smoothness on the actor (agents.smoothness), ten seeds against
+    # 0.5's (docs/results.md, "CAPS at weight 3 over ten seeds"); shipped with the command
+    # filter at 0.5 built in (ship --command-gain 0.5; docs/decisions)
+    smooth_temporal=3.0,
+    smooth_spatial=3.0,
 )
 
 PRESETS: dict[str, TrainPreset] = {p.name: p for p in (PAPER, FAST)}

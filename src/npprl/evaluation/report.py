@@ -117,8 +117,17 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
             sorted((run / "evaluation").glob("*.json")) if (run / "evaluation").exists() else []
         )
         if suites:
-            results = {p.stem: json.loads(p.read_text())["metrics"] for p in suites}
+            loaded = {p.stem: json.loads(p.read_text()) for p in suites}
+            results = {s: data["metrics"] for s, data in loaded.items()}
             parts.append("<h2>Evaluation suites</h2>")
+            gains = sorted({d["command_gain"] for d in loaded.values() if "command_gain" in d})
+            if gains:
+                parts.append(
+                    "<p>Evaluated with the command filter at gain "
+                    f"{', '.join(map(str, gains))} (<code>npprl evaluate --command-gain</code>: "
+                    "the agent as <code>python -m npprl.agents.ship RUN --command-gain G</code> "
+                    "ships it); the test above is of the network alone.</p>"
+                )
             parts.append(
                 _table(
                     [

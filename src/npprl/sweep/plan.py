@@ -30,11 +30,13 @@ name means what the preset says now: a plan must not change with the code."""
 MAX_TRIALS = 1000
 
 V1_PRESETS: dict[str, TrainPreset] = {
-    "fast": get_preset("fast").replace(her="future", task="whole"),
+    "fast": get_preset("fast").replace(
+        her="future", task="whole", smooth_temporal=0.0, smooth_spatial=0.0
+    ),
     "paper": get_preset("paper"),
 }
 """What a version-1 plan's preset name meant: the presets while version 1 was written (npprl
-0.4; ``fast`` became HER paper on the wide task in 0.5)."""
+0.4; ``fast`` became HER paper on the wide task in 0.5, and smooth in 0.6)."""
 
 
 @dataclass(frozen=True)
