@@ -404,6 +404,13 @@ class Shield:
             recovery_s=self.config.recovery_s,
         )
 
+    def rate_limits(self, n: int, rate_limits: ArrayLike | None = None) -> NDArray[np.float64]:
+        """(n,) the heat-up-rate limit each of n plants is checked under [°C/h], NaN for
+        none: ``rate_limits`` (checked), or the configuration's for every plant."""
+        if rate_limits is None:
+            return config_rate_limits(self.config, n)
+        return check_rate_limits(rate_limits, n)
+
     def check(
         self,
         plant: Plant,
@@ -417,11 +424,7 @@ class Shield:
         configuration's for all."""
         idx = np.arange(plant.n) if indices is None else np.atleast_1d(np.asarray(indices))
         idx = idx.astype(np.intp)
-        limits = (
-            config_rate_limits(self.config, plant.n)
-            if rate_limits is None
-            else check_rate_limits(rate_limits, plant.n)
-        )[idx]
+        limits = self.rate_limits(plant.n, rate_limits)[idx]
         h = np.asarray(hold, dtype=np.float64)
         engine = self._first if h.shape[1] == 1 else self._second
         self.recovery.clone_rate_limits = np.repeat(limits, h.shape[1] * len(self.models))
@@ -498,11 +501,7 @@ class Shield:
         if idx.size == 0:
             return Decision(out, intervened, records)
         self.decisions += idx.size
-        limits = (
-            config_rate_limits(self.config, plant.n)
-            if rate_limits is None
-            else check_rate_limits(rate_limits, plant.n)
-        )
+        limits = self.rate_limits(plant.n, rate_limits)
         first = self.check(plant, prop[idx, None, :], idx, limits)
         bad = idx[~first.safe[:, 0]]
         if bad.size:
