@@ -40,11 +40,10 @@ def portable(command: str, base: Path) -> str:
     return command.replace(str(base.resolve()) + os.sep, "")
 
 
-def _copy_json(source: Path, target: Path, key: str, base: Path) -> None:
-    """``source`` to ``target``, its path field ``key`` made portable relative to ``base``."""
-    data = json.loads(source.read_text())
+def _write_json(data: dict[str, Any], target: Path, key: str, base: Path) -> None:
+    """``data`` to ``target``, its path field ``key`` made portable relative to ``base``."""
     if isinstance(data.get(key), str):
-        data[key] = portable(data[key], base)
+        data = {**data, key: portable(data[key], base)}
     target.write_text(json.dumps(data, indent=2) + "\n")
 
 
@@ -76,15 +75,13 @@ def ship(
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
-    if isinstance(actor_card.get("command"), str):
-        actor_card["command"] = portable(actor_card["command"], base)
-    (target / "actor.json").write_text(json.dumps(actor_card, indent=2) + "\n")
+    _write_json(actor_card, target / "actor.json", "command", base)
     export(ActorPolicy.load(target), target / "actor.onnx")
     for file in ("values.json", "values.pt"):  # the value split (npprl fit-values), if fitted
         if not (actor / file).exists():  # never leave another agent's split beside this one
             (target / file).unlink(missing_ok=True)
         elif file == "values.json":  # it names the run it was fitted on
-            _copy_json(actor / file, target / file, "run", base)
+            _write_json(json.loads((actor / file).read_text()), target / file, "run", base)
         else:
             shutil.copy2(actor / file, target / file)
     evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
