@@ -108,3 +108,13 @@ def test_plots_are_written_and_not_blank(tmp_path: Path) -> None:
 def test_report_needs_a_run_folder(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="not an npprl train run folder"):
         write_report(tmp_path)
+
+
+def test_the_reports_filter_note_names_the_gains_and_escapes_what_a_file_holds() -> None:
+    from npprl.evaluation.report import _filter_note
+
+    assert _filter_note([{"metrics": {}}]) == ""  # evaluated as it is: no note
+    note = _filter_note([{"command_gain": 0.5}, {"command_gain": 0.5}, {}])
+    assert "at gain 0.5 (" in note
+    crafted = _filter_note([{"command_gain": "<script>alert(1)</script>"}, {"command_gain": [1]}])
+    assert "<script>" not in crafted and "&lt;script&gt;" in crafted

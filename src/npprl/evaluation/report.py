@@ -8,6 +8,7 @@ import csv
 import html
 import json
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,20 @@ def _fmt(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.3g}" if abs(value) < 1000 else f"{value:,.0f}"
     return str(value)
+
+
+def _filter_note(evaluations: Iterable[dict[str, Any]]) -> str:
+    """A line saying which command-filter gains the suites were evaluated with (``npprl
+    evaluate --command-gain``), escaped as the file gave them; '' for none."""
+    gains = sorted({_fmt(e["command_gain"]) for e in evaluations if "command_gain" in e})
+    if not gains:
+        return ""
+    return (
+        f"<p>Evaluated with the command filter at gain {html.escape(', '.join(gains))} "
+        "(<code>npprl evaluate --command-gain</code>: the agent as <code>python -m "
+        "npprl.agents.ship RUN --command-gain G</code> ships it); the test above is of the "
+        "network alone.</p>"
+    )
 
 
 EXPLAINED = (("paper-heatup", 0), ("cooldown-a", 0))
@@ -120,14 +135,7 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
             loaded = {p.stem: json.loads(p.read_text()) for p in suites}
             results = {s: data["metrics"] for s, data in loaded.items()}
             parts.append("<h2>Evaluation suites</h2>")
-            gains = sorted({d["command_gain"] for d in loaded.values() if "command_gain" in d})
-            if gains:
-                parts.append(
-                    "<p>Evaluated with the command filter at gain "
-                    f"{', '.join(map(str, gains))} (<code>npprl evaluate --command-gain</code>: "
-                    "the agent as <code>python -m npprl.agents.ship RUN --command-gain G</code> "
-                    "ships it); the test above is of the network alone.</p>"
-                )
+            parts.append(_filter_note(loaded.values()))
             parts.append(
                 _table(
                     [
