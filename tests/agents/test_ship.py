@@ -139,3 +139,17 @@ def test_a_bad_ship_command_gain_is_refused_before_anything_is_written(
     with pytest.raises(ValueError, match=message):
         ship_module.ship(run, "trial", base=tmp_path, command_gain=gain)
     assert not (tmp_path / "package").exists()
+
+
+def test_the_ship_command_says_what_is_wrong_without_a_traceback(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    with pytest.raises(SystemExit):
+        ship_module.main([str(tmp_path / "nowhere"), "--command-gain", "0.5"])
+    assert "actor.pt missing" in capsys.readouterr().err
+    run = _finished_run(tmp_path)
+    with pytest.raises(SystemExit):
+        ship_module.main([str(run), "--command-gain", "2"])
+    assert "command_gain = 2.0: allowed range is [0.01, 1.0]" in capsys.readouterr().err
+    assert not (tmp_path / "package").exists()

@@ -126,7 +126,11 @@ def main(argv: list[str] | None = None) -> None:
         "device G (0.01-1) of the way to the network's command (a run trained without one)",
     )
     args = parser.parse_args(argv)
-    print(f"shipped {args.run} as {ship(args.run, args.name, command_gain=args.command_gain)}")
+    try:
+        target = ship(args.run, args.name, command_gain=args.command_gain)
+    except (FileNotFoundError, ValueError) as exc:
+        parser.error(str(exc))
+    print(f"shipped {args.run} as {target}")
 
 
 if __name__ == "__main__":
