@@ -70,10 +70,10 @@ def test_a_start_the_plant_cannot_settle_into_is_drawn_again(
     real = tasks.whole
 
     def first_impossible(
-        rng: np.random.Generator, params: PlantParams, targets: mdp.TargetSampler
+        rng: np.random.Generator, params: PlantParams, targets: mdp.TargetSampler, share: float
     ) -> dict:
         calls["n"] += 1
-        options = real(rng, params, targets)
+        options = real(rng, params, targets, share)
         if calls["n"] == 1:
             options["initial_condition"] = impossible | {"steady": True}
         return options
@@ -85,7 +85,8 @@ def test_a_start_the_plant_cannot_settle_into_is_drawn_again(
 
 
 def test_bad_task_is_refused_by_name() -> None:
-    with pytest.raises(ValueError, match=r"task = 'nope': use one of \['paper', 'whole', 'wide'\]"):
+    known = r"\['paper', 'whole', 'wide', 'wide-limits'\]"
+    with pytest.raises(ValueError, match=rf"task = 'nope': use one of {known}"):
         gym.make(ENV_ID, task="nope")
 
 
@@ -107,7 +108,7 @@ def test_wide_draws_level_targets_up_to_80_and_pi_reaches_them() -> None:
     """cooldown-b holds its start's 80% level: a target ``whole`` never draws, ``wide`` does;
     every other part of an episode is drawn as ``whole``'s."""
     cooldown_b = scenarios.get("cooldown-b").options(np.random.default_rng(0))["target"]
-    levels = {name: sampler.level_pct for name, sampler in tasks.DRAWN_TASKS.items()}
+    levels = {name: drawn[0].level_pct for name, drawn in tasks.DRAWN_TASKS.items()}
     assert not levels["whole"][0] <= cooldown_b["level_pct"] <= levels["whole"][1]
     assert levels["wide"][0] <= cooldown_b["level_pct"] <= levels["wide"][1]
     rng = np.random.default_rng(7)
@@ -139,3 +140,24 @@ def test_wide_draws_level_targets_up_to_80_and_pi_reaches_them() -> None:
     assert len(high) == 16
     episodes = run_episodes(PIController(), [s for s, _ in high], [d for _, d in high])
     assert summarize(episodes)["success_rate"] >= 0.9  # 16 of 16 when written
+
+
+def test_wide_limits_differs_from_wide_only_in_which_episodes_have_a_rate_limit() -> None:
+    """Same generator, same draws; only the limit's coin has a higher chance (60%, not 30%)."""
+    wide = [
+        tasks.whole(np.random.default_rng(s), PlantParams(), tasks.WIDE_TARGETS)
+        for s in range(1500)
+    ]
+    limited = [
+        tasks.whole(np.random.default_rng(s), PlantParams(), *tasks.DRAWN_TASKS["wide-limits"])
+        for s in range(1500)
+    ]
+    key = "heatup_rate_limit_c_per_h"
+    for a, b in zip(wide, limited, strict=True):
+        assert {k: v for k, v in a.items() if k != key} == {k: v for k, v in b.items() if k != key}
+        assert key not in a or b[key] == a[key]  # limited in wide: limited alike in wide-limits
+    share = np.mean([key in d for d in limited])
+    assert abs(share - tasks.LIMITED_RATE_LIMIT_SHARE) < 0.04
+    env = HeatupVectorEnv(num_envs=64, task="wide-limits", observe_rate_limit=True)
+    env.reset(seed=5)
+    assert 0.4 < np.mean(~np.isnan(env.core.rate_limits)) < 0.8

@@ -18,7 +18,7 @@ from npprl.registration import MAX_EPISODE_STEPS
 
 HerMode = Literal["future", "paper", "off"]
 CriticKind = Literal["mlp", "two-channel"]
-TaskName = Literal["paper", "whole", "wide"]
+TaskName = Literal["paper", "whole", "wide", "wide-limits"]
 RewardName = Literal["paper", "operator"]
 SMOOTH_MAX = 1000.0
 """Largest smoothness weight a preset may ask for."""
@@ -78,7 +78,7 @@ class TrainPreset:
     task: TaskName = "paper"
     """Episodes to train, validate and test on: 'paper' (its snapshots and target ranges) or
     'whole' (the whole reachable task, npprl.envs.tasks) or 'wide' (whole, with level targets
-    up to 80%)."""
+    up to 80%) or 'wide-limits' (wide, with a heat-up-rate limit in 60% of the episodes)."""
     observe_rate_limit: bool = False
     """Append the margin to the episode's heat-up-rate limit to the observation (the whole
     task puts a limit on some of its episodes)."""

@@ -162,11 +162,13 @@ class HeatupCore:
         self, i: int, rng: np.random.Generator, options: Mapping[str, Any] | None
     ) -> None:
         """Start a new episode in sub-environment i, drawing from ``rng`` (kept for it)."""
-        targets = tasks.DRAWN_TASKS.get(self.config.task)
-        if not options and targets is not None:
+        drawn = tasks.DRAWN_TASKS.get(self.config.task)
+        if not options and drawn is not None:
+            targets, share = drawn
             for _ in range(100):  # a steady start the plant cannot settle into: draw again
                 try:
-                    self._reset_one(i, rng, tasks.whole(rng, self.config.plant_params, targets))
+                    draw = tasks.whole(rng, self.config.plant_params, targets, share)
+                    self._reset_one(i, rng, draw)
                     return
                 except InfeasibleStartError:
                     continue

@@ -114,8 +114,9 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     it can be held inside the limits with its tolerance bands). With ``task="whole"``, a
     reset without options draws from the whole reachable task instead (``npprl.envs.tasks``:
     steady starts over the operating region, targets P 20–45 kg/cm², V 20–60 %,
-    T 100–180 °C, target changes in 30 % of the episodes); ``task="wide"`` the same with level
-    targets 20–80 %.
+    T 100–180 °C, target changes in 30 % of the episodes, a heat-up-rate limit in 30 %);
+    ``task="wide"`` the same with level targets 20–80 %, ``task="wide-limits"`` wide with the
+    limit in 60 % of the episodes.
 
     ## Episode End
     Terminated on a violation (level below 17 % or above 99 %, (P, T) outside the PT curve,
@@ -132,10 +133,10 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     RCS temperature rises more than this in any one hour (default None: off, as in the paper;
     the reset option of the same name sets it for one episode); ``observe_rate_limit``: show
     the margin to it in ``observation``;
-    ``task``: "paper", "whole" or "wide", what a reset without options draws (``target_ranges`` are
-    the paper task's); ``reward``: "paper" (Eq. 10) or "operator" (Eq. 10 minus
-    ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device reversing, times
-    ``device_cost_weight``, 0–100).
+    ``task``: "paper", "whole", "wide" or "wide-limits", what a reset without options draws
+    (``target_ranges`` are the paper task's); ``reward``: "paper" (Eq. 10) or "operator"
+    (Eq. 10 minus ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device
+    reversing, times ``device_cost_weight``, 0–100).
     The environment does not render (``metadata["render_modes"]`` is empty, see the operator
     console): ``render_mode`` may only be None, another mode raises a TypeError.
 

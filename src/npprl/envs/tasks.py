@@ -15,6 +15,10 @@
 * ``wide``: ``whole`` with level targets over the operating region, 20–80% (``whole``'s stop
   at 60%, so cooldown-b, which holds its start's 80%, asks for a target ``whole`` never
   draws). Every other draw as ``whole``'s, from the same generator in the same order.
+* ``wide-limits``: ``wide`` with the heat-up-rate limit in force in 60% of the episodes
+  (``wide``'s 30%), for an agent that must learn to heat up under a limit as well as without
+  one (npprl 0.6's agents spread 35–100% across seeds on the tech-spec suite). Every draw as
+  ``wide``'s except which episodes get a limit.
 
 A draw uses the episode's own generator, so a seed gives the same episode, bit for bit.
 """
@@ -33,8 +37,15 @@ WHOLE_TARGETS = TargetSampler(
     pressure_kgcm2=(20.0, 45.0), level_pct=(20.0, 60.0), temperature_c=(100.0, 180.0)
 )
 WIDE_TARGETS = replace(WHOLE_TARGETS, level_pct=(20.0, 80.0))
-DRAWN_TASKS = {"whole": WHOLE_TARGETS, "wide": WIDE_TARGETS}
-"""The tasks whose episodes ``whole`` draws, and their target ranges."""
+RATE_LIMIT_SHARE = 0.3
+LIMITED_RATE_LIMIT_SHARE = 0.6
+DRAWN_TASKS = {
+    "whole": (WHOLE_TARGETS, RATE_LIMIT_SHARE),
+    "wide": (WIDE_TARGETS, RATE_LIMIT_SHARE),
+    "wide-limits": (WIDE_TARGETS, LIMITED_RATE_LIMIT_SHARE),
+}
+"""The tasks whose episodes ``whole`` draws: their target ranges and the share of episodes
+with a heat-up-rate limit."""
 TASKS = ("paper", *DRAWN_TASKS)
 WHOLE_STARTS = {
     "pressure_kgcm2": (20.0, 40.0),
@@ -44,7 +55,6 @@ WHOLE_STARTS = {
 STEADY_SHARE = 0.5
 SCHEDULE_SHARE = 0.3
 SCHEDULE_WINDOW_S = (1800.0, 16200.0)
-RATE_LIMIT_SHARE = 0.3
 RATE_LIMITS_C_PER_H = (20.0, 55.0)
 """Heat-up-rate limits of the whole task: from the authors' 28 °C/h check's neighbourhood
 up to the 55 °C/h (100 °F/h) of a typical PWR technical specification."""
@@ -66,17 +76,21 @@ def steady_start(rng: np.random.Generator, params: PlantParams) -> dict[str, Any
 
 
 def whole(
-    rng: np.random.Generator, params: PlantParams, targets: TargetSampler = WHOLE_TARGETS
+    rng: np.random.Generator,
+    params: PlantParams,
+    targets: TargetSampler = WHOLE_TARGETS,
+    rate_limit_share: float = RATE_LIMIT_SHARE,
 ) -> dict[str, Any]:
     """Reset options of one ``whole`` episode (``initial_condition`` None: a paper
     snapshot, drawn by the environment as for ``paper``); ``targets``: the ranges of its
-    targets (``WIDE_TARGETS`` for ``wide``)."""
+    targets (``WIDE_TARGETS`` for ``wide``); ``rate_limit_share``: the chance that a
+    heat-up-rate limit is in force."""
     options: dict[str, Any] = {"target": targets.sample(rng, params)}
     if rng.random() < STEADY_SHARE:
         options["initial_condition"] = steady_start(rng, params)
     if rng.random() < SCHEDULE_SHARE:
         times = np.sort(rng.uniform(*SCHEDULE_WINDOW_S, size=int(rng.integers(1, 3))))
         options["target_schedule"] = [(float(t), targets.sample(rng, params)) for t in times]
-    if rng.random() < RATE_LIMIT_SHARE:  # drawn last: the draws above are the npprl 0.3 task's
+    if rng.random() < rate_limit_share:  # drawn last: the draws above are the npprl 0.3 task's
         options["heatup_rate_limit_c_per_h"] = float(rng.uniform(*RATE_LIMITS_C_PER_H))
     return options
