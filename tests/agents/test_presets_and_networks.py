@@ -10,7 +10,7 @@ from torch import nn
 from npprl.agents import FAST, PAPER, TrainPreset
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelCritic
 from npprl.agents.presets import get
-from npprl.agents.training import _config_toml, build_model
+from npprl.agents.training import LinearSchedule, _config_toml, build_model, learning_rate
 from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.envs import normalize_goal
 
@@ -159,3 +159,28 @@ def test_the_preset_task_names_are_the_tasks_the_environment_draws() -> None:
     from npprl.envs.tasks import TASKS
 
     assert get_args(TaskName) == TASKS
+
+
+def test_a_linear_schedule_takes_the_learning_rate_down_to_zero() -> None:
+    """lr_schedule = 'linear': every optimizer (actor, critics, entropy temperature) at
+    learning_rate x the progress remaining; 'constant' keeps it; anything else is refused."""
+    preset = FAST.replace(
+        n_envs=2, learning_starts=800, buffer_size=3000, gradient_steps=1, total_timesteps=1000
+    )
+    assert learning_rate(preset) == preset.learning_rate
+    linear = preset.replace(lr_schedule="linear")
+    assert learning_rate(linear) == LinearSchedule(preset.learning_rate)
+    env = SB3HeatupVecEnv(
+        num_envs=2, observe_devices=True, observe_rate_limit=True, task=linear.task
+    )
+    model = build_model(linear, env, 0, None)
+    model.learn(1000)
+    optimizers = [model.actor.optimizer, model.critic.optimizer, model.ent_coef_optimizer]
+    remaining = 1.0 - model.num_timesteps / 1000  # progress at the last update
+    for opt in optimizers:
+        assert opt is not None
+        lr = opt.param_groups[0]["lr"]
+        assert lr < 0.05 * preset.learning_rate
+        assert lr == pytest.approx(preset.learning_rate * (remaining + 2 / 1000), abs=1e-6)
+    with pytest.raises(ValueError, match=r"lr_schedule = 'cosine': constant or linear"):
+        preset.replace(lr_schedule="cosine")

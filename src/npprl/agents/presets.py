@@ -20,6 +20,7 @@ HerMode = Literal["future", "paper", "off"]
 CriticKind = Literal["mlp", "two-channel"]
 TaskName = Literal["paper", "whole", "wide", "wide-limits"]
 RewardName = Literal["paper", "operator"]
+ScheduleName = Literal["constant", "linear"]
 SMOOTH_MAX = 1000.0
 """Largest smoothness weight a preset may ask for."""
 
@@ -92,6 +93,9 @@ class TrainPreset:
     """Part of the agent: each decision moves every device only this fraction of the way
     from where it is to where the actor asks (npprl.control.command); 1: no filter. Trained
     with it in the loop and kept in actor.json, so every deployment applies it."""
+    lr_schedule: ScheduleName = "constant"
+    """'constant' (learning_rate throughout) or 'linear' (from learning_rate down to 0 at
+    total_timesteps, SB3's progress_remaining; resumes where it was)."""
     shield: bool = False
     """Train with the safety shield in the loop (npprl.control.shield_env, each episode's
     heat-up-rate limit kept); the replay buffer stores the action that ran. Validation and
@@ -126,6 +130,10 @@ class TrainPreset:
         if self.task not in get_args(TaskName):
             raise ValueError(
                 f"preset {self.name}: task = {self.task!r}: use one of {list(get_args(TaskName))}"
+            )
+        if self.lr_schedule not in get_args(ScheduleName):
+            raise ValueError(
+                f"preset {self.name}: lr_schedule = {self.lr_schedule!r}: constant or linear"
             )
         if self.critic not in ("mlp", "two-channel"):
             raise ValueError(f"preset {self.name}: critic = {self.critic!r}: mlp or two-channel")

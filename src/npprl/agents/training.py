@@ -109,6 +109,23 @@ def _graceful_sigint(stop: StopOnRequest) -> Any:
     return previous
 
 
+@dataclass(frozen=True)
+class LinearSchedule:
+    """SB3 learning-rate schedule: ``start`` times the progress remaining (1 -> 0)."""
+
+    start: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.start * max(progress_remaining, 0.0)
+
+
+def learning_rate(preset: TrainPreset) -> float | LinearSchedule:
+    """What SB3 gets as ``learning_rate`` for ``preset`` (its ``lr_schedule``)."""
+    if preset.lr_schedule == "linear":
+        return LinearSchedule(preset.learning_rate)
+    return preset.learning_rate
+
+
 def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path | None) -> SAC:
     policy: Any = TwoChannelSACPolicy if preset.critic == "two-channel" else "MultiInputPolicy"
     buffer_kwargs: dict[str, Any] = {}
@@ -126,7 +143,7 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
     model = learner(
         policy,
         env,
-        learning_rate=preset.learning_rate,
+        learning_rate=learning_rate(preset),
         buffer_size=preset.buffer_size,
         learning_starts=preset.learning_starts,
         batch_size=preset.batch_size,
