@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from npprl.control.shield import (
     ESCAPES,
+    LIMIT_DEVICES,
     SHIELD_LIMITS,
     Check,
     Shield,
@@ -21,7 +22,7 @@ from npprl.control.shield import (
 )
 from npprl.envs.core import HeatupCore
 from npprl.envs.rollout import run_episodes
-from npprl.plant import Plant
+from npprl.plant import DEVICES, Plant
 from npprl.plant.limits import TECH_SPEC_HEATUP_RATE_C_PER_H
 
 START: dict[str, Any] = {
@@ -142,11 +143,13 @@ def test_config_is_checked() -> None:
         ShieldConfig(blends=(0.0,))
 
 
-def _verdict(safe: list[bool], lasting: list[float], limit_safe: list[bool] | None = None) -> Check:
+def _verdict(
+    safe: list[bool], lasting: list[float], limit_safe: list[bool] | None = None, limit: int = 2
+) -> Check:
     c = len(safe)
     return Check(
         np.array([safe]),
-        np.full((1, c), 2),  # pt_low
+        np.full((1, c), limit),  # default pt_low
         np.array([lasting], dtype=np.float64),
         np.full((1, c, len(SHIELD_LIMITS)), np.inf),
         np.array([[0.5] * c]),
@@ -157,10 +160,11 @@ def _verdict(safe: list[bool], lasting: list[float], limit_safe: list[bool] | No
 def test_escapes_run_only_where_no_blend_is_safe(monkeypatch: pytest.MonkeyPatch) -> None:
     """Near the PT curve's lower bound with a heat-up-rate limit the recovery cools and the
     pressure follows the contraction down: no blend towards it is safe, an escape (heater
-    full, spray shut, RHR Hx closed) is. The escapes are tried only then."""
+    full, spray shut, RHR Hx closed) is. The escapes are tried only then. (The blends of
+    all five devices only: the targeted ones are test_targeted_blends_come_first's.)"""
     plant = Plant(1)
     plant.reset(pressure_kgcm2=20.0, level_pct=50.0, temperature_c=92.0)
-    shield = shield_for(28.0)
+    shield = shield_for(28.0, ShieldConfig(targeted=False))
     n_blend, n_esc = len(shield.config.blends), len(ESCAPES)
     verdicts = [
         _verdict([False], [60.0]),  # the proposal
@@ -202,7 +206,7 @@ def test_without_a_safe_candidate_one_that_keeps_the_limits_comes_first(
     (the case behind two shielded pt_low episodes of a rate-limited heat-up)."""
     plant = Plant(1)
     plant.reset(pressure_kgcm2=20.0, level_pct=50.0, temperature_c=92.0)
-    shield = shield_for(28.0)
+    shield = shield_for(28.0, ShieldConfig(targeted=False))
     n_blend, n_esc = len(shield.config.blends), len(ESCAPES)
     verdicts = [
         _verdict([False], [60.0]),
@@ -239,6 +243,70 @@ def test_without_a_safe_candidate_one_that_keeps_the_limits_comes_first(
     (r,) = shield.decide(plant, proposed).interventions
     assert r.blend == 0.25 and r.escape is None and not r.limits_kept
     assert shield.stats()["no_limit_safe_candidate"] == 1
+
+
+def test_targeted_blends_come_first(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A proposal that would cross level_low: the blends that move only charging and letdown
+    are checked before those of all five, in one check, and the first safe one runs, the
+    other devices as proposed. A PT limit's blend moves all five: checked once."""
+    plant = Plant(1)
+    plant.reset(pressure_kgcm2=26.0, level_pct=25.0, temperature_c=120.0)
+    shield = shield_for(None)
+    n_blend = len(shield.config.blends)
+    level_low = SHIELD_LIMITS.index("level_low")
+    verdicts = [
+        _verdict([False], [60.0], limit=level_low),
+        _verdict([False, True] + [True] * n_blend, [60.0] * 2 * n_blend),
+    ]
+    holds: list[np.ndarray] = []
+
+    def check(
+        plant: Plant, hold: np.ndarray, indices: object = None, rate_limits: object = None
+    ) -> Check:
+        holds.append(np.asarray(hold))
+        return verdicts[len(holds) - 1]
+
+    monkeypatch.setattr(shield, "check", check)
+    proposed = np.array([[0.1, 0.9, 0.5, 0.3, 0.6]])
+    d = shield.decide(plant, proposed)
+    assert [h.shape[1] for h in holds] == [1, 2 * n_blend]
+    targeted, full = holds[1][0, :n_blend], holds[1][0, n_blend:]
+    level = [DEVICES.index(n) for n in LIMIT_DEVICES["level_low"]]
+    others = [k for k in range(5) if k not in level]
+    assert np.array_equal(targeted[:, others], np.repeat(proposed, n_blend, axis=0)[:, others])
+    assert np.array_equal(targeted[:, level], full[:, level])
+    assert not np.array_equal(full[:, others], targeted[:, others])  # the recovery moves them
+    (r,) = d.interventions
+    assert r.blend == 0.5 and r.blended == ("charging", "letdown") and r.safe_found
+    assert np.array_equal(d.setpoints[0], targeted[1])
+    assert r.as_dict()["blended"] == ["charging", "letdown"]
+    # no targeted blend safe: the first safe blend of all five
+    verdicts[1] = _verdict([False] * n_blend + [False, False, True, True], [60.0] * 2 * n_blend)
+    holds.clear()
+    (r,) = shield.decide(plant, proposed).interventions
+    assert r.blend == 0.75 and r.blended == DEVICES
+    # pt_low: every device answers the pressure, the blends are checked once
+    verdicts[:] = [_verdict([False], [60.0]), _verdict([False, True, True, True], [60.0] * 4)]
+    holds.clear()
+    (r,) = shield.decide(plant, proposed).interventions
+    assert [h.shape[1] for h in holds] == [1, n_blend] and r.blended == DEVICES
+
+
+def test_a_level_intervention_leaves_the_pressure_devices_alone() -> None:
+    """A target-steps episode of the 0.6 agent: the level held at a 20% target, 3% above its
+    limit, the letdown wide open. The shield's level intervention moved the spray and the
+    heater too (towards the recovery's pressure aim), and the episode ended outside its
+    pressure band; the targeted blend moves only charging and letdown."""
+    plant = Plant(1)
+    plant.reset(pressure_kgcm2=21.4, level_pct=20.3, temperature_c=150.0)
+    proposed = np.array([[0.08, 0.94, 0.98, 0.01, 0.8]])
+    old = shield_for(None, ShieldConfig(targeted=False)).decide(plant, proposed)
+    new = shield_for(None).decide(plant, proposed)
+    assert old.intervened[0] and new.intervened[0]
+    assert old.interventions[0].limit == new.interventions[0].limit == "level_low"
+    assert np.abs(old.setpoints[0, 2:] - proposed[0, 2:]).max() > 0.05
+    assert np.array_equal(new.setpoints[0, 2:], proposed[0, 2:])
+    assert new.setpoints[0, 0] > proposed[0, 0] and new.setpoints[0, 1] < proposed[0, 1]
 
 
 def test_escape_actions_drive_devices_to_their_ends() -> None:

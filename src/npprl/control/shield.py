@@ -57,6 +57,26 @@ QUANTITY_LIMITS: dict[str, tuple[str, ...]] = {
     "temperature": ("heatup_rate",),
 }
 """Which limits belong to which displayed quantity (the console's P, V, T)."""
+LIMIT_DEVICES: dict[str, tuple[str, ...]] = {
+    "level_low": ("charging", "letdown"),
+    "level_high": ("charging", "letdown"),
+    "pt_low": DEVICES,
+    "pt_high": DEVICES,
+    "heatup_rate": ("rhr_hx_discharge",),
+    "model_validity": DEVICES,
+}
+"""The devices a targeted blend moves for each limit. The level is the charging/letdown
+mass balance (thermal expansion is slow); the heat-up rate is the RHR Hx's. The pressure
+answers every device (heater and spray, the insurge of charging and letdown compressing
+the bubble, the temperature through the RHR Hx): a PT blend moves all five. (Heater and
+spray alone let a controller that holds charging full and letdown shut drive the plant,
+one safe-looking step at a time, into states where no candidate keeps the PT curve.)"""
+_LIMIT_MASKS = np.array(
+    [[d in LIMIT_DEVICES[lim] for d in DEVICES] for lim in SHIELD_LIMITS] + [[True] * 5],
+    dtype=np.float64,
+)
+"""(L + 1, 5) the devices a targeted blend moves per limit index; the last row (index -1,
+no limit identified): all five."""
 
 
 def robustness_corners() -> tuple[dict[str, float], ...]:
@@ -109,6 +129,11 @@ class ShieldConfig:
     live plant: the wide task draws one per episode) keeps those instead."""
     blends: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
     """Fractions of the way from the proposal to the recovery action tried, in order."""
+    targeted: bool = True
+    """Try first the blends that move only the devices of the limit the proposal would cross
+    (``LIMIT_DEVICES``: charging and letdown for the level, the RHR Hx for the heat-up rate,
+    all five for the PT curve), the other devices left as proposed; then the blends of all
+    five. False: only the blends of all five (the shield before npprl 0.7)."""
     models: tuple[dict[str, float], ...] = field(default_factory=robustness_corners)
     """``PlantParams`` overrides of the models checked besides the nominal plant."""
     recovery_pt_margin_kgcm2: float = 4.0
@@ -300,6 +325,9 @@ class Intervention:
     with ``safe_found`` always)."""
     escape: str | None = None
     """The escape action that ran (see ``ESCAPES``), None for a blend."""
+    blended: tuple[str, ...] = DEVICES
+    """The devices the executed blend moved towards the recovery action (a targeted blend:
+    the crossed limit's, ``LIMIT_DEVICES``; otherwise all five)."""
 
     @property
     def change(self) -> float:
@@ -321,6 +349,7 @@ class Intervention:
             "safe_found": self.safe_found,
             "limits_kept": self.limits_kept,
             "escape": self.escape,
+            "blended": list(self.blended),
         }
 
 
@@ -509,13 +538,20 @@ class Shield:
             self.recovery.start(values, prop[bad])
             rec = self.recovery.act(values, plant.temperature_rise_last_hour_c[bad], limits[bad])
             blends = np.asarray(self.config.blends)
-            cand = (1.0 - blends)[None, :, None] * prop[bad, None, :] + (
-                blends[None, :, None] * rec[:, None, :]
-            )
+            toward = blends[None, :, None] * (rec - prop[bad])[:, None, :]  # (B, nb, 5)
+            cand = prop[bad, None, :] + toward
+            moved = np.ones((bad.size, blends.size, 5), dtype=bool)
+            reach = _LIMIT_MASKS[first.limit[~first.safe[:, 0], 0]][:, None, :]
+            if self.config.targeted and (reach < 1.0).any():
+                # the crossed limit's devices first, then all five (a plant whose limit
+                # moves all five checks its blends twice, the verdicts the same)
+                cand = np.concatenate([prop[bad, None, :] + toward * reach, cand], axis=1)
+                moved = np.concatenate([np.broadcast_to(reach > 0, moved.shape), moved], axis=1)
             second = self.check(plant, cand, bad, limits)
             # no blend safe: try the escapes too (a third check, only for those plants)
             stuck = np.flatnonzero(~second.safe.any(axis=1))
-            n_blend = blends.size
+            n_blend = cand.shape[1]
+            line = np.tile(blends, n_blend // blends.size)
             # the escapes' columns: not safe, not lasting, until the third check says
             unknown = np.zeros((bad.size, len(ESCAPES)), dtype=bool)
             never = np.full((bad.size, len(ESCAPES)), -np.inf)
@@ -554,12 +590,15 @@ class Shield:
                     time_s=float(plant.time_s[i]),
                     limit=SHIELD_LIMITS[lim] if lim >= 0 else "unknown",
                     time_to_limit_s=float(first.time_to_limit_s[r, 0]),
-                    blend=float(blends[pick]) if pick < n_blend else 1.0,
+                    blend=float(line[pick]) if pick < n_blend else 1.0,
                     proposed=prop[i].tolist(),
                     executed=out[i].tolist(),
                     safe_found=found,
                     limits_kept=found or bool(limit_safe[j, pick]),
                     escape=names[pick - n_blend] if pick >= n_blend else None,
+                    blended=tuple(d for d, m in zip(DEVICES, moved[j, pick], strict=True) if m)
+                    if pick < n_blend
+                    else DEVICES,
                 )
                 records.append(rec_i)
                 self._count(rec_i)
@@ -674,6 +713,7 @@ def shield_for(
 
 
 __all__: Sequence[str] = (
+    "LIMIT_DEVICES",
     "SHIELD_LIMITS",
     "Check",
     "Decision",

@@ -274,8 +274,10 @@ function showShield(sh) {
   const t = sh.time_to_limit_s || {};
   $("shield-ttl").textContent = `time to nearest limit: P ${ttl(t.pressure)}, V ${ttl(t.level)}, T ${ttl(t.temperature)}`;
   const last = sh.last_intervention;
+  // a targeted blend moves only the crossed limit's devices: name them
+  const moved = last && last.blended && last.blended.length < 5 ? last.blended.join(", ") : "setpoints";
   $("shield-last").textContent = last
-    ? `last intervention at ${(last.time_s / 60).toFixed(0)} min: ${last.limit} predicted in ${ttl(last.time_to_limit_s)}, setpoints moved ${(100 * last.blend).toFixed(0)}% to recovery`
+    ? `last intervention at ${(last.time_s / 60).toFixed(0)} min: ${last.limit} predicted in ${ttl(last.time_to_limit_s)}, ${moved} moved ${(100 * last.blend).toFixed(0)}% to recovery`
     : "no intervention yet";
 }
 
