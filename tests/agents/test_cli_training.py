@@ -14,10 +14,13 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
 
+from npprl.agents.actor import ActorPolicy
+from npprl.evaluation.drift import checkpoint_actor
 from tests.agents.helpers import TINY, files, npprl_cli
 
 SRC = Path(__file__).parents[2] / "src"
@@ -64,6 +67,24 @@ def test_tiny_run_writes_the_whole_run_folder(tmp_path: Path) -> None:
     why = npprl_cli("explain", str(out), "--suite", "table1", "--steps", "8", "--out", str(figure))
     assert why.returncode == 0, why.stderr
     assert figure.stat().st_size > 10_000 and '"completeness_max"' in why.stdout
+    # late drift: the best checkpoint's actor is RUN/actor, and it repeats the run's test
+    env = gym.make("npprl/Heatup-v1", observe_devices=True, observe_rate_limit=True)
+    obs = {k: np.asarray(v)[None] for k, v in env.reset(seed=1)[0].items()}
+    shipped = ActorPolicy.load(out / "actor").predict(obs)[0]
+    assert np.array_equal(checkpoint_actor(out, "best").predict(obs)[0], shipped)
+    drift_json = tmp_path / "drift.json"
+    drift = subprocess.run(
+        [sys.executable, "-m", "npprl.evaluation.drift", str(out), "--episodes", "3",
+         "--json", str(drift_json)],
+        capture_output=True, text=True, timeout=300, check=False,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )  # fmt: skip
+    assert drift.returncode == 0, drift.stderr
+    measured = json.loads(drift_json.read_text())["runs"][0]
+    assert measured["best"]["success_rate"] == evaluation["test"]["success_rate"]
+    assert measured["last"]["timesteps"] == 1600
+    low, high = measured["last_minus_best_ci95"]
+    assert low <= measured["last_minus_best"] <= high
     # refusing to overwrite a run by accident
     again = npprl_cli("train", "--out", str(out), *TINY)
     assert again.returncode == 2 and "not empty" in again.stderr
@@ -305,3 +326,15 @@ def test_bad_cli_input_is_refused(tmp_path: Path) -> None:
     assert result.returncode == 2 and "invalid choice: 'always'" in result.stderr
     result = npprl_cli("train", "--out", str(tmp_path / "r"), "--resume")
     assert result.returncode == 2 and "no checkpoint" in result.stderr
+
+
+def test_drift_refuses_what_is_not_a_finished_run(tmp_path: Path) -> None:
+    from npprl.evaluation import drift
+
+    assert drift.main([str(tmp_path), "--episodes", "3"]) == 2
+    with pytest.raises(SystemExit):
+        drift.main([str(tmp_path), "--episodes", "0"])
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "last.pt").write_bytes(pickle.dumps({"policy": 1}))
+    with pytest.raises(ValueError, match="not a weights-only checkpoint"):
+        drift.read_policy(tmp_path / "checkpoints" / "last.pt")

@@ -53,10 +53,18 @@ def _read_tensors(path: Path) -> dict[str, Any]:
     return data
 
 
+def read_policy(path: Path) -> dict[str, Any]:
+    """The policy's state dict (tensors) of a weights-only checkpoint; never unpickled."""
+    policy = _read_tensors(path)["policy"]
+    if not isinstance(policy, dict):
+        raise UnsafeCheckpointError(f"{path}: its policy is not a state dict")
+    return policy
+
+
 def load_policy(model: SAC, path: Path) -> None:
     """Only the policy weights (e.g. the best validated ones) into ``model``."""
     try:
-        model.policy.load_state_dict(_read_tensors(path)["policy"])
+        model.policy.load_state_dict(read_policy(path))
     except RuntimeError as exc:
         raise ValueError(f"{path}: weights of another network shape ({exc})") from None
 
