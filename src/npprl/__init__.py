@@ -2,7 +2,7 @@
 
 from npprl.registration import ENV_ID, register
 
-__version__ = "0.6.0.dev0"
+__version__ = "0.7.0.dev0"
 
 register()
 
