@@ -131,6 +131,16 @@ class GoalActor(nn.Module):
         latent = self.latent(self.features(obs, achieved, desired))
         return self.mu(latent), th.clamp(self.log_std(latent), LOG_STD_MIN, LOG_STD_MAX)
 
+    def load_sb3(self, policy_state: dict[str, Any]) -> None:
+        """The actor's weights from an SB3 SAC policy's state dict (``SB3_ACTOR_PARTS``)."""
+        for name, prefix in SB3_ACTOR_PARTS.items():
+            part = {k[len(prefix) :]: v for k, v in policy_state.items() if k.startswith(prefix)}
+            getattr(self, name).load_state_dict(part)
+
+
+SB3_ACTOR_PARTS = {"latent": "actor.latent_pi.", "mu": "actor.mu.", "log_std": "actor.log_std."}
+"""GoalActor submodule -> the prefix of its weights in an SB3 SAC policy's state dict."""
+
 
 def save_module(directory: str | Path, name: str, module: nn.Module, card: dict[str, Any]) -> None:
     """``name``.pt (the state dict) and ``name``.json (the card) in ``directory``."""
@@ -217,7 +227,5 @@ class ActorPolicy(CardPolicy):
         hidden = [m.out_features for m in sb3_actor.latent_pi if isinstance(m, nn.Linear)]
         obs_dim = sb3_actor.features_extractor.features_dim - 9
         actor = GoalActor(obs_dim, hidden, 5, *command_of(card))
-        actor.latent.load_state_dict(sb3_actor.latent_pi.state_dict())
-        actor.mu.load_state_dict(sb3_actor.mu.state_dict())
-        actor.log_std.load_state_dict(sb3_actor.log_std.state_dict())
+        actor.load_sb3(model.policy.state_dict())
         return cls(actor, {**card, "observation_dim": obs_dim, "hidden": hidden})

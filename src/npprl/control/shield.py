@@ -540,18 +540,17 @@ class Shield:
             blends = np.asarray(self.config.blends)
             toward = blends[None, :, None] * (rec - prop[bad])[:, None, :]  # (B, nb, 5)
             cand = prop[bad, None, :] + toward
-            moved = np.ones((bad.size, blends.size, 5), dtype=bool)
-            reach = _LIMIT_MASKS[first.limit[~first.safe[:, 0], 0]][:, None, :]
+            reach = _LIMIT_MASKS[first.limit[~first.safe[:, 0], 0]]  # (B, 5)
+            n_targeted = 0  # the first columns, when there are: the targeted blends
             if self.config.targeted and (reach < 1.0).any():
                 # the crossed limit's devices first, then all five (a plant whose limit
                 # moves all five checks its blends twice, the verdicts the same)
-                cand = np.concatenate([prop[bad, None, :] + toward * reach, cand], axis=1)
-                moved = np.concatenate([np.broadcast_to(reach > 0, moved.shape), moved], axis=1)
+                cand = np.concatenate([prop[bad, None, :] + toward * reach[:, None, :], cand], 1)
+                n_targeted = blends.size
             second = self.check(plant, cand, bad, limits)
             # no blend safe: try the escapes too (a third check, only for those plants)
             stuck = np.flatnonzero(~second.safe.any(axis=1))
             n_blend = cand.shape[1]
-            line = np.tile(blends, n_blend // blends.size)
             # the escapes' columns: not safe, not lasting, until the third check says
             unknown = np.zeros((bad.size, len(ESCAPES)), dtype=bool)
             never = np.full((bad.size, len(ESCAPES)), -np.inf)
@@ -590,14 +589,14 @@ class Shield:
                     time_s=float(plant.time_s[i]),
                     limit=SHIELD_LIMITS[lim] if lim >= 0 else "unknown",
                     time_to_limit_s=float(first.time_to_limit_s[r, 0]),
-                    blend=float(line[pick]) if pick < n_blend else 1.0,
+                    blend=float(blends[pick % blends.size]) if pick < n_blend else 1.0,
                     proposed=prop[i].tolist(),
                     executed=out[i].tolist(),
                     safe_found=found,
                     limits_kept=found or bool(limit_safe[j, pick]),
                     escape=names[pick - n_blend] if pick >= n_blend else None,
-                    blended=tuple(d for d, m in zip(DEVICES, moved[j, pick], strict=True) if m)
-                    if pick < n_blend
+                    blended=tuple(d for d, m in zip(DEVICES, reach[j], strict=True) if m)
+                    if pick < n_targeted
                     else DEVICES,
                 )
                 records.append(rec_i)

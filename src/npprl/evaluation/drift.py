@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -34,23 +33,20 @@ from npprl.evaluation.metrics import wilson_interval
 from npprl.files import write_text_atomically
 from npprl.protocol import TEST_SEED
 
-ACTOR_PARTS = {"latent": "actor.latent_pi.", "mu": "actor.mu.", "log_std": "actor.log_std."}
-"""GoalActor submodule -> the prefix of its weights in an SB3 SAC policy's state dict."""
 
-
-def checkpoint_actor(run: Path, checkpoint: str = "last") -> ActorPolicy:
-    """The actor of ``RUN/checkpoints/CHECKPOINT.pt`` in the architecture of ``RUN/actor``."""
-    best = ActorPolicy.load(run / "actor")
-    policy = read_policy(run / "checkpoints" / f"{checkpoint}.pt")
+def checkpoint_actor(
+    run: Path, checkpoint: str = "last", best: ActorPolicy | None = None
+) -> ActorPolicy:
+    """The actor of ``RUN/checkpoints/CHECKPOINT.pt`` in the architecture of ``RUN/actor``
+    (``best``: that actor, loaded already)."""
+    best = best or ActorPolicy.load(run / "actor")
     actor = copy.deepcopy(best.actor)
-    for name, prefix in ACTOR_PARTS.items():
-        part = {k[len(prefix) :]: v for k, v in policy.items() if k.startswith(prefix)}
-        try:
-            getattr(actor, name).load_state_dict(part)
-        except RuntimeError as exc:
-            raise ValueError(
-                f"{run}/checkpoints/{checkpoint}.pt: its actor does not fit {run}/actor ({exc})"
-            ) from None
+    try:
+        actor.load_sb3(read_policy(run / "checkpoints" / f"{checkpoint}.pt"))
+    except RuntimeError as exc:
+        raise ValueError(
+            f"{run}/checkpoints/{checkpoint}.pt: its actor does not fit {run}/actor ({exc})"
+        ) from None
     return ActorPolicy(actor, {**best.card, "checkpoint": checkpoint})
 
 
@@ -78,12 +74,14 @@ def paired_interval(
 
 def measure(run: Path, episodes: int) -> dict[str, Any]:
     """Best and last checkpoint of one run on the same test episodes."""
-    for required in ("config.toml", "actor/actor.json", "checkpoints/last.pt"):
-        if not (run / required).exists():
-            raise FileNotFoundError(f"{run / required} missing: not a finished npprl run")
+    required = ("config.toml", "actor/actor.json", "checkpoints/last.pt", "checkpoints/state.json")
+    for name in required:
+        if not (run / name).exists():
+            raise FileNotFoundError(f"{run / name} missing: not a finished npprl run")
     preset = TrainPreset.from_toml(run / "config.toml")
-    best = _successes(ActorPolicy.load(run / "actor"), preset, episodes)
-    last = _successes(checkpoint_actor(run, "last"), preset, episodes)
+    actor = ActorPolicy.load(run / "actor")
+    best = _successes(actor, preset, episodes)
+    last = _successes(checkpoint_actor(run, "last", actor), preset, episodes)
     state = json.loads((run / "checkpoints" / "state.json").read_text())
     out: dict[str, Any] = {"run": str(run), "episodes": episodes}
     for name, s in (("best", best), ("last", last)):
@@ -138,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         body = {"episodes": args.episodes, "runs": rows}
         write_text_atomically(args.json, json.dumps(body, indent=1) + "\n")
-    return 0 if all(math.isfinite(r["last_minus_best"]) for r in rows) else 1
+    return 0
 
 
 if __name__ == "__main__":
