@@ -21,6 +21,14 @@ def test_the_hours_add_up_to_the_episodes_travel(tmp_path: Path) -> None:
     assert by_hour[0].sum() > 0.0
     text = tbh.table("pi", by_hour, n)
     assert "| 0–1 h |" in text and "| 5–6 h |" in text and "(2 episodes)" in text
+    # the side-by-side figure of one episode, and the rise it draws is the record's
+    record = tbh.read_record(tbh.record_files(tmp_path / "rec")[1])
+    assert record.shape == (21_601, 17) and record[0, 0] == 0.0
+    png = tmp_path / "episode.png"
+    args = [str(tmp_path / "rec")] * 2 + ["--plot", str(png), "--episode", "20000001"]
+    assert tbh.main(args) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert tbh.main([str(tmp_path / "rec"), "--plot", str(png), "--episode", "7"]) == 2
 
 
 def test_what_is_not_a_record_folder_is_refused(
@@ -28,6 +36,9 @@ def test_what_is_not_a_record_folder_is_refused(
 ) -> None:
     assert tbh.main([str(tmp_path)]) == 2
     assert "no operating records" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # an unwritable figure is refused before any work
+        tbh.main([str(tmp_path), "--plot", str(tmp_path)])
+    assert "--plot" in capsys.readouterr().err
     (tmp_path / "bad.csv").write_text("time_s,pressure\n0,1\n")
     with pytest.raises(ValueError, match=r"bad.csv: not an npprl operating record"):
         tbh.travel_by_hour(tmp_path)

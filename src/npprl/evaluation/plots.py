@@ -76,6 +76,44 @@ def operating_record(record: NDArray[np.float64], path: Path, title: str = "") -
     return path
 
 
+def records_side_by_side(
+    records: Sequence[tuple[str, NDArray[np.float64]]], path: Path, window_s: int = 3600
+) -> Path:
+    """One column per (title, record): RCS temperature against its target band, the RCS
+    rise over the last ``window_s`` (what a heat-up-rate limit bounds: "no more than X °C
+    in any hour"), and the five devices; records with the columns TRACE_COLUMNS."""
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(
+            3,
+            len(records),
+            figsize=(4.2 * len(records), 7.0),
+            sharex=True,
+            sharey="row",
+            squeeze=False,
+            constrained_layout=True,
+        )
+        for k, (title, record) in enumerate(records):
+            t_s, temp = record[:, COLUMN["time_s"]], record[:, COLUMN["temperature_c"]]
+            t, target = t_s / 3600.0, record[:, COLUMN["target_temperature_c"]]
+            top, mid, low = axes[:, k]
+            band = mdp.TOLERANCE[2]
+            top.fill_between(t, target - band, target + band, color="tab:green", alpha=0.2, lw=0)
+            top.plot(t, temp, color="tab:blue", lw=1.2)
+            top.set_title(title, fontsize=8)
+            before = np.interp(t_s - window_s, t_s, temp, left=temp[0])
+            mid.plot(t, temp - before, color="tab:red", lw=1.0)
+            for name in DEVICES:
+                low.plot(t, record[:, COLUMN[name]], lw=1.0, label=name)
+            low.set(xlabel="plant time [h]", ylim=(-0.05, 1.05))
+        axes[0, 0].set_ylabel("RCS temperature [°C]")
+        axes[1, 0].set_ylabel(f"RCS rise over the last {window_s // 60} min [°C]")
+        axes[2, 0].set_ylabel("device position")
+        axes[2, -1].legend(loc="upper right", fontsize=7, ncol=2)
+        fig.savefig(path)
+        plt.close(fig)
+    return path
+
+
 def pt_diagram(
     records: Sequence[NDArray[np.float64]], path: Path, labels: Sequence[str] | None = None
 ) -> Path:

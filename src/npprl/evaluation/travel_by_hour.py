@@ -1,12 +1,14 @@
 """Device travel by hour of the episode, from operating records.
 
     npprl evaluate --controller C --suite S --episodes N --records DIR
-    python -m npprl.evaluation.travel_by_hour DIR [DIR ...]
+    python -m npprl.evaluation.travel_by_hour DIR [DIR ...] [--plot PNG [--episode SEED]]
 
 For each folder of per-second records (``npprl evaluate --records``), the mean travel per
 episode of each device (the sum of its setpoint changes, in full strokes) in each hour of
 plant time, so that one can see when a controller moves: in the first hour's transient,
-or all along.
+or all along. ``--plot``: one episode of each folder side by side (the first record, or
+the one of ``--episode``): RCS temperature against its target, the RCS rise over the last
+hour (what a heat-up-rate limit bounds), and the devices, to see how each moves.
 """
 
 from __future__ import annotations
@@ -19,24 +21,42 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.envs.core import TRACE_COLUMNS
+from npprl.evaluation import plots
+from npprl.files import unwritable_file
 from npprl.plant import DEVICES
+
+COLUMN = {name: j for j, name in enumerate(TRACE_COLUMNS)}
+
+
+def record_files(records: Path) -> list[Path]:
+    """The operating records (``*.csv``) of a folder, in name order."""
+    files = sorted(records.glob("*.csv"))
+    if not files:
+        raise FileNotFoundError(f"{records}: no operating records (*.csv)")
+    return files
+
+
+def read_record(path: Path) -> NDArray[np.float64]:
+    """An operating record as an array of its ``TRACE_COLUMNS``, one row per plant second."""
+    with path.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    try:
+        return np.array([[float(r[c]) for c in TRACE_COLUMNS] for r in rows]).reshape(
+            -1, len(TRACE_COLUMNS)
+        )
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: not an npprl operating record ({exc!r})") from None
 
 
 def travel_by_hour(records: Path) -> tuple[NDArray[np.float64], int]:
     """(hours, 5) mean travel per episode per hour of the CSV records in ``records``, and
     the number of episodes."""
-    files = sorted(records.glob("*.csv"))
-    if not files:
-        raise FileNotFoundError(f"{records}: no operating records (*.csv)")
+    files = record_files(records)
     total = np.zeros((0, len(DEVICES)))
     for f in files:
-        with f.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        try:
-            x = np.array([[float(r[d]) for d in DEVICES] for r in rows])
-            t = np.array([float(r["time_s"]) for r in rows])
-        except (KeyError, ValueError) as exc:
-            raise ValueError(f"{f}: not an npprl operating record ({exc})") from None
+        record = read_record(f)
+        x, t = record[:, [COLUMN[d] for d in DEVICES]], record[:, COLUMN["time_s"]]
         step = np.diff(t) > 0.0  # a record may repeat its last row
         if not step.any():
             continue
@@ -61,14 +81,28 @@ def table(name: str, by_hour: NDArray[np.float64], episodes: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("records", nargs="+", type=Path)
+    parser.add_argument("--plot", type=Path, help="draw one episode of each folder here (PNG)")
+    parser.add_argument("--episode", type=int, help="its seed (default: each folder's first)")
     args = parser.parse_args(argv)
-    for folder in args.records:
-        try:
+    problem = args.plot and unwritable_file(args.plot)
+    if problem:
+        parser.error(f"--plot {args.plot}: {problem}")
+    shown = []
+    try:
+        for folder in args.records:
             by_hour, n = travel_by_hour(folder)
-        except (FileNotFoundError, ValueError) as exc:
-            print(f"travel_by_hour: {exc}", file=sys.stderr)
-            return 2
-        print(table(str(folder), by_hour, n))
+            print(table(str(folder), by_hour, n))
+            files = record_files(folder)
+            if args.episode is not None:
+                files = [f for f in files if f.stem.endswith(f"-seed{args.episode}")]
+                if not files:
+                    raise FileNotFoundError(f"{folder}: no record of episode {args.episode}")
+            shown.append((files[0].stem, read_record(files[0])))
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"travel_by_hour: {exc}", file=sys.stderr)
+        return 2
+    if args.plot:
+        print(f"wrote {plots.records_side_by_side(shown, args.plot)}")
     return 0
 
 
