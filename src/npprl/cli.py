@@ -12,6 +12,7 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any, Literal, NoReturn, get_args, get_origin, get_type_hints
 
+from npprl.files import existing_parent, unwritable_file
 from npprl.protocol import EVALUATION_SEED
 
 RUN_FILES = {
@@ -69,28 +70,17 @@ _minutes = _checked(float, lambda v: 0 < v < float("inf"), "minutes > 0")
 
 def _writable_file(path: Path, flag: str) -> None:
     """Refuse now, before any work, an output file that could not be written later."""
-    if path.is_dir():
-        raise CliError(f"{flag} {path}: is a folder, give a file name")
-    parent = _existing_parent(path.parent)
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise CliError(f"{flag} {path}: cannot write in {parent}")
-    if path.exists() and not os.access(path, os.W_OK):
-        raise CliError(f"{flag} {path}: not writable")
+    problem = unwritable_file(path)
+    if problem:
+        raise CliError(f"{flag} {path}: {problem}")
 
 
 def _writable_dir(path: Path, flag: str) -> None:
     if path.exists() and not path.is_dir():
         raise CliError(f"{flag} {path}: is a file, give a folder")
-    target = path if path.exists() else _existing_parent(path)
+    target = path if path.exists() else existing_parent(path)
     if not target.is_dir() or not os.access(target, os.W_OK | os.X_OK):
         raise CliError(f"{flag} {path}: cannot write in {target}")
-
-
-def _existing_parent(path: Path) -> Path:
-    path = path.absolute()
-    while not path.exists() and path != path.parent:
-        path = path.parent
-    return path
 
 
 def clear_run_folder(out: Path) -> None:
@@ -241,6 +231,8 @@ def _train(args: argparse.Namespace) -> int:
             test_episodes=args.test_episodes,
             command=["npprl", *sys.argv[1:]],
             checkpoint_every_s=60.0 * args.checkpoint_every_min,
+            init_from=None if args.init_from is None else Path(args.init_from).expanduser(),
+            init_buffer=args.init_buffer,
         )
     except (CliError, FileExistsError, FileNotFoundError, ValueError) as exc:
         print(f"npprl train: {exc}", file=sys.stderr)
@@ -582,6 +574,18 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--out", required=True, help="run folder")
     t.add_argument("--resume", action="store_true", help="continue from the last checkpoint")
     t.add_argument("--overwrite", action="store_true", help="clear --out first")
+    t.add_argument(
+        "--init-from",
+        metavar="RUN",
+        help="start a new run from RUN's best checkpoint (or a .pt file): fine-tune it under "
+        "this run's preset fields, with an empty replay buffer",
+    )
+    t.add_argument(
+        "--init-buffer",
+        action="store_true",
+        help="with --init-from RUN: start from RUN's replay buffer too, its device costs "
+        "reweighed to this run's --device-cost-weight",
+    )
     t.add_argument("--test-episodes", type=_positive, default=100)
     t.add_argument(
         "--threads",
@@ -659,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
         "--controller",
         default="pretrained",
         help="pretrained (or pretrained:NAME, another shipped agent), pi, mpc, random, hold, "
-        "or a run/actor folder",
+        "a run/actor folder, or a run's checkpoint (RUN/checkpoints/last.pt)",
     )
     e.add_argument("--suite", default="paper-heatup")
     e.add_argument("--episodes", type=_positive, default=100)

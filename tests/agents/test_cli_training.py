@@ -20,7 +20,8 @@ import pytest
 import torch as th
 
 from npprl.agents.actor import ActorPolicy
-from npprl.evaluation.drift import checkpoint_actor
+from npprl.agents.checkpoints import read_policy
+from npprl.evaluation.controllers import checkpoint_actor
 from tests.agents.helpers import TINY, files, npprl_cli
 
 SRC = Path(__file__).parents[2] / "src"
@@ -130,6 +131,15 @@ def test_resume_continues_from_the_saved_step_count(tmp_path: Path) -> None:
     damaged = npprl_cli("train", "--out", str(out), "--resume", *tiny)
     assert damaged.returncode == 2 and "weights-only" in damaged.stderr
     assert len(damaged.stderr.strip().splitlines()) == 1, damaged.stderr
+    # weights without the state.json written after them: a kill while the first checkpoint
+    # was saved; refused in one line with what to do
+    state_file = out / "checkpoints" / "state.json"
+    kept = state_file.read_text()
+    state_file.unlink()
+    partial = npprl_cli("train", "--out", str(out), "--resume", *tiny)
+    assert partial.returncode == 2 and "--overwrite" in partial.stderr, partial.stderr
+    assert len(partial.stderr.strip().splitlines()) == 1, partial.stderr
+    state_file.write_text(kept)
     # --overwrite clears a folder of npprl's own run files
     again = npprl_cli("train", "--out", str(out), "--overwrite", *TINY)
     assert again.returncode == 0, again.stderr
@@ -328,13 +338,78 @@ def test_bad_cli_input_is_refused(tmp_path: Path) -> None:
     assert result.returncode == 2 and "no checkpoint" in result.stderr
 
 
-def test_drift_refuses_what_is_not_a_finished_run(tmp_path: Path) -> None:
+def test_drift_refuses_what_is_not_a_finished_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from npprl.evaluation import drift
 
     assert drift.main([str(tmp_path), "--episodes", "3"]) == 2
     with pytest.raises(SystemExit):
         drift.main([str(tmp_path), "--episodes", "0"])
+    # an output it could not write is refused before any run is measured, not after
+    with pytest.raises(SystemExit):
+        drift.main([str(tmp_path), "--json", str(tmp_path)])
+    assert "--json" in capsys.readouterr().err
     (tmp_path / "checkpoints").mkdir()
     (tmp_path / "checkpoints" / "last.pt").write_bytes(pickle.dumps({"policy": 1}))
     with pytest.raises(ValueError, match="not a weights-only checkpoint"):
-        drift.read_policy(tmp_path / "checkpoints" / "last.pt")
+        read_policy(tmp_path / "checkpoints" / "last.pt")
+
+
+@pytest.mark.slow
+def test_init_from_fine_tunes_a_run_from_its_best_checkpoint_and_buffer(tmp_path: Path) -> None:
+    """``--init-from RUN --init-buffer``: a new run that starts where RUN's best validation
+    was (its first validation repeats it) and trains at once on RUN's transitions, their
+    device costs reweighed to the new ``--device-cost-weight``."""
+    operator = ["--task", "whole", "--reward", "operator"]
+    source = tmp_path / "source"
+    first = npprl_cli("train", "--out", str(source), *TINY, *operator)
+    assert first.returncode == 0, first.stderr
+    tiny = list(TINY)
+    tiny[tiny.index("1600")] = "800"  # fewer than learning_starts (1500): updates need the buffer
+    out = tmp_path / "fine"
+    args = ["--init-from", str(source), "--init-buffer", "--device-cost-weight", "3"]
+    fine = npprl_cli("train", "--out", str(out), *tiny, *operator, *args)
+    assert fine.returncode == 0, fine.stderr
+    assert f'init_from = "{source}"' in (out / "config.toml").read_text()
+    rows = [line.split(",") for line in (source / "validation.csv").read_text().splitlines()]
+    header, body = rows[0], rows[1:]
+    state = json.loads((source / "checkpoints" / "state.json").read_text())
+    best = next(r for r in body if int(r[0]) == state["best_timesteps"])
+    start = (out / "validation.csv").read_text().splitlines()[1].split(",")
+    assert int(start[0]) == 4  # validated after one step of its 4 plants, before any update
+    metrics = slice(header.index("episodes"), None)
+    assert start[metrics] == best[metrics]
+    saved = th.load(out / "checkpoints" / "last.pt", weights_only=True)
+    assert int(saved["num_timesteps"]) == 800 and int(saved["n_updates"]) > 0
+    with np.load(source / "checkpoints" / "replay_buffer.npz", allow_pickle=False) as old:
+        n, cost, reward = int(old["pos"]), old["infos.device_cost"], old["rewards"]
+        with np.load(out / "checkpoints" / "replay_buffer.npz", allow_pickle=False) as new:
+            assert int(new["pos"]) == n + 800 // 4
+            assert cost[:n].max() > 0
+            np.testing.assert_allclose(new["infos.device_cost"][:n], 3 * cost[:n], rtol=1e-6)
+            np.testing.assert_allclose(
+                new["rewards"][:n], reward[:n] - 2 * cost[:n], rtol=1e-5, atol=1e-4
+            )
+    # a checkpoint evaluates as a controller: the fine-tune's last step, weights only
+    last = out / "checkpoints" / "last.pt"
+    evaluated = npprl_cli("evaluate", "--controller", str(last), "--episodes", "2")
+    assert evaluated.returncode == 0, evaluated.stderr
+    # refused in one line, before anything is written
+    for extra, message in (
+        (["--init-from", str(tmp_path / "nowhere")], "no checkpoint at"),
+        (["--init-buffer"], "--init-buffer needs --init-from"),
+        (["--init-from", str(source), "--resume"], "choose one"),
+    ):
+        target = tmp_path / "refused"
+        refused = npprl_cli("train", "--out", str(target), *tiny, *operator, *extra)
+        assert refused.returncode == 2 and message in refused.stderr, refused.stderr
+        assert len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+        assert not target.exists()
+    # another network shape: refused, and no half run folder is left
+    wide = npprl_cli(
+        "train", "--out", str(target), *tiny, *operator, "--init-from", str(source),
+        "--actor-net", "32",
+    )  # fmt: skip
+    assert wide.returncode == 2 and "--init-from" in wide.stderr, wide.stderr
+    assert not target.exists() or not any(target.iterdir())

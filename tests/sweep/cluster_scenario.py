@@ -77,8 +77,10 @@ def main() -> None:
         if killed is not None:
             continue
         for name, tried in attempts(out).items():
-            last = out / "runs" / name / "checkpoints" / "last.pt"
-            if tried and tried[-1].get("status") == "started" and last.is_file():
+            # a whole checkpoint: state.json is the last file a checkpoint writes (a kill
+            # between last.pt and it leaves a partial one, which the retry starts over)
+            saved = out / "runs" / name / "checkpoints" / "state.json"
+            if tried and tried[-1].get("status") == "started" and saved.is_file():
                 os.kill(int(tried[-1]["pid"]), signal.SIGKILL)  # type: ignore[call-overload]
                 killed = name
                 break

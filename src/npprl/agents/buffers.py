@@ -26,6 +26,45 @@ def relabel_info(info: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+RELABEL_KEYS = ("infos.device_cost", "infos.heatup_rate")
+"""``relabel_info`` kept as arrays in a saved replay buffer (``checkpoints.save_buffer``):
+the operator reward's device cost and the heat-up-rate violation."""
+
+
+def relabel_arrays(infos: np.ndarray) -> dict[str, np.ndarray]:
+    """The ``RELABEL_KEYS`` arrays of a buffer's (rows, envs) info dicts."""
+    flat = infos.reshape(-1)
+    cost = np.array([float(i.get("device_cost", 0.0)) for i in flat]).reshape(infos.shape)
+    rate = np.array([i.get("violation") == HEATUP_RATE_LABEL for i in flat], dtype=bool)
+    return dict(zip(RELABEL_KEYS, (cost, rate.reshape(infos.shape)), strict=True))
+
+
+def relabel_infos(data: dict[str, np.ndarray], n: int, n_envs: int) -> np.ndarray:
+    """The (n, n_envs) info dicts that ``relabel_arrays`` wrote, each what ``relabel_info``
+    keeps of an info (no device cost where it was 0)."""
+    cost, rate = (data[k] for k in RELABEL_KEYS)
+    if cost.shape != (n, n_envs) or rate.shape != (n, n_envs):
+        raise ValueError(f"infos: shape {cost.shape}, this run needs {(n, n_envs)} rows")
+    out = np.empty((n, n_envs), dtype=object)
+    for (r, e), c in np.ndenumerate(cost):
+        info = {"device_cost": float(c)} if c else {}
+        out[r, e] = relabel_info({**info, "violation": HEATUP_RATE_LABEL} if rate[r, e] else info)
+    return out
+
+
+def reweigh_device_costs(buffer: HerReplayBuffer, factor: float) -> None:
+    """Scale the device cost each stored transition paid by ``factor``, in its reward and in
+    the info that relabelling reads: a replay buffer filled under one ``device_cost_weight``,
+    made as if filled under ``factor`` times it (the rest of the reward is unchanged)."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    for row in range(n):
+        for env, info in enumerate(buffer.infos[row]):
+            cost = info.get("device_cost")
+            if cost:
+                buffer.rewards[row, env] -= (factor - 1.0) * cost
+                info["device_cost"] = factor * cost
+
+
 class NpprlHerReplayBuffer(HerReplayBuffer):
     """SB3's buffer; with ``copy_info_dict=True`` (the operator reward) it keeps per
     transition only ``relabel_info`` of the info, so relabelled rewards carry the device cost

@@ -13,7 +13,7 @@ import torch as th
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.buffers import DictReplayBuffer
 
-from npprl.envs.mdp import HEATUP_RATE_LABEL
+from npprl.agents.buffers import RELABEL_KEYS, relabel_arrays, relabel_infos
 from npprl.files import replace_atomically
 
 PICKLED = ("last.zip", "best.zip", "replay_buffer.pkl")
@@ -100,33 +100,6 @@ def _buffer_arrays(buffer: DictReplayBuffer) -> dict[str, np.ndarray]:
     return arrays
 
 
-INFO_KEYS = ("infos.device_cost", "infos.heatup_rate")
-"""What HER's relabelling reads from a transition's info (``npprl.envs.mdp.compute_reward``),
-kept as arrays: the operator reward's device cost and the heat-up-rate violation."""
-
-
-def _info_arrays(infos: np.ndarray) -> dict[str, np.ndarray]:
-    flat = infos.reshape(-1)
-    cost = np.array([float(i.get("device_cost", 0.0)) for i in flat]).reshape(infos.shape)
-    rate = np.array([i.get("violation") == HEATUP_RATE_LABEL for i in flat], dtype=bool)
-    return dict(zip(INFO_KEYS, (cost, rate.reshape(infos.shape)), strict=True))
-
-
-def _infos_from(data: dict[str, np.ndarray], n: int, n_envs: int) -> np.ndarray:
-    cost, rate = (data[k] for k in INFO_KEYS)
-    if cost.shape != (n, n_envs) or rate.shape != (n, n_envs):
-        raise ValueError(f"infos: shape {cost.shape}, this run needs {(n, n_envs)} rows")
-    out = np.empty((n, n_envs), dtype=object)
-    for (r, e), c in np.ndenumerate(cost):
-        info: dict[str, object] = {}
-        if c:
-            info["device_cost"] = float(c)
-        if rate[r, e]:
-            info["violation"] = HEATUP_RATE_LABEL
-        out[r, e] = info
-    return out
-
-
 def save_buffer(buffer: DictReplayBuffer, path: Path) -> None:
     """The filled part of the replay buffer as arrays."""
     n = buffer.buffer_size if buffer.full else buffer.pos
@@ -135,7 +108,7 @@ def save_buffer(buffer: DictReplayBuffer, path: Path) -> None:
     arrays["full"] = np.array(buffer.full)
     if isinstance(buffer, HerReplayBuffer):
         arrays["current_ep_start"] = buffer._current_ep_start
-        arrays.update(_info_arrays(buffer.infos[:n]))
+        arrays.update(relabel_arrays(buffer.infos[:n]))
 
     def write(tmp: Path) -> None:
         with tmp.open("wb") as fh:
@@ -164,8 +137,8 @@ def load_buffer(buffer: DictReplayBuffer, path: Path) -> None:
         buffer.pos, buffer.full = pos, full
         if isinstance(buffer, HerReplayBuffer):
             buffer._current_ep_start[:] = data["current_ep_start"]
-            if INFO_KEYS[0] in data:  # older npprl kept no infos
-                buffer.infos[:n] = _infos_from(data, n, buffer.n_envs)
+            if RELABEL_KEYS[0] in data:  # older npprl kept no infos
+                buffer.infos[:n] = relabel_infos(data, n, buffer.n_envs)
             buffer.truncate_last_trajectory()
     except (KeyError, ValueError, TypeError) as exc:
         raise ValueError(f"{path}: does not fit this run's replay buffer ({exc})") from None

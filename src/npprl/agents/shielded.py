@@ -6,12 +6,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 
+from npprl.agents.sac import NpprlSAC
 
-class ExecutedActionSAC(SAC):
-    """SB3's SAC, storing the executed action where the environment reports one."""
+
+class ExecutedActionSAC(NpprlSAC):
+    """npprl's SAC, storing the executed action where the environment reports one."""
 
     def _store_transition(
         self,

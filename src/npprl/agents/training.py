@@ -10,10 +10,12 @@ import json
 import math
 import os
 import platform
+import shutil
 import signal
 import sys
 import threading
 import time
+import tomllib
 from collections import deque
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -22,7 +24,7 @@ from typing import Any
 import numpy as np
 import stable_baselines3
 import torch as th
-from stable_baselines3 import SAC
+from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.vec_env import VecEnv
 from tqdm import tqdm
@@ -30,9 +32,14 @@ from tqdm import tqdm
 import npprl
 from npprl.agents import checkpoints, smoothness
 from npprl.agents.actor import ActorPolicy, command_of
-from npprl.agents.buffers import NpprlHerReplayBuffer, PaperHerReplayBuffer
+from npprl.agents.buffers import (
+    NpprlHerReplayBuffer,
+    PaperHerReplayBuffer,
+    reweigh_device_costs,
+)
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
+from npprl.agents.sac import NpprlSAC
 from npprl.agents.shielded import ExecutedActionSAC
 from npprl.agents.smoothness import RememberingDictReplayBuffer
 from npprl.agents.vec_env import SB3HeatupVecEnv
@@ -126,7 +133,7 @@ def learning_rate(preset: TrainPreset) -> float | LinearSchedule:
     return preset.learning_rate
 
 
-def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path | None) -> SAC:
+def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path | None) -> NpprlSAC:
     policy: Any = TwoChannelSACPolicy if preset.critic == "two-channel" else "MultiInputPolicy"
     buffer_kwargs: dict[str, Any] = {}
     smooth = preset.smooth_temporal > 0.0 or preset.smooth_spatial > 0.0
@@ -139,7 +146,7 @@ def build_model(preset: TrainPreset, env: VecEnv, seed: int, tensorboard: Path |
             # relabelled rewards need the device cost the operator reward charged
             "copy_info_dict": preset.reward == "operator",
         }
-    learner = ExecutedActionSAC if preset.shield else SAC
+    learner = ExecutedActionSAC if preset.shield else NpprlSAC
     model = learner(
         policy,
         env,
@@ -440,11 +447,14 @@ class Validation(BaseCallback):
             ctx.update(first_90_wall_s=wall, first_90_timesteps=self.num_timesteps)
 
 
-def _config_toml(preset: TrainPreset, seed: int, command: list[str]) -> str:
+def _config_toml(
+    preset: TrainPreset, seed: int, command: list[str], init_from: Path | None = None
+) -> str:
     lines = [
         "# written by npprl train; rerun the command below to repeat this run",
         f"command = {json.dumps(' '.join(command))}",
         f"seed = {seed}",
+        *([f"init_from = {json.dumps(str(init_from))}"] if init_from else []),
         f"npprl = {json.dumps(npprl.__version__)}",
         f"stable_baselines3 = {json.dumps(stable_baselines3.__version__)}",
         f"torch = {json.dumps(th.__version__)}",
@@ -469,9 +479,72 @@ class Session:
     command: list[str]
 
 
-def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: list[str]) -> Session:
+def init_checkpoint(source: Path) -> Path:
+    """The weights-only checkpoint ``--init-from`` starts from: a run folder's best validated
+    one (``RUN/checkpoints/best.pt``), or a ``.pt`` checkpoint named directly."""
+    source = Path(source)
+    path = source / "checkpoints" / "best.pt" if source.is_dir() else source
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"--init-from {source}: no checkpoint at {path} (give a run folder or a .pt file)"
+        )
+    checkpoints.read_policy(path)  # readable, weights only: refused before any folder is made
+    return path
+
+
+def carry_buffer(model: SAC, preset: TrainPreset, source: Path) -> None:
+    """The replay buffer of the run that ``source`` (its checkpoints/best.pt) belongs to,
+    into ``model``'s, with its device costs reweighed to ``preset.device_cost_weight``."""
+    root = source.parent.parent
+    path, config = root / "checkpoints" / "replay_buffer.npz", root / "config.toml"
+    if not path.is_file() or not config.is_file():
+        raise FileNotFoundError(f"--init-buffer: {root} has no replay buffer and config.toml")
+    saved = TrainPreset.from_toml(config)
+    if saved.reward != preset.reward or saved.her == "off" or preset.her == "off":
+        raise ValueError(
+            f"--init-buffer: {root} was trained with reward = {saved.reward!r}, her = "
+            f"{saved.her!r}; this run needs reward = {preset.reward!r} and HER on both"
+        )
+    buffer = model.replay_buffer
+    assert isinstance(buffer, HerReplayBuffer)
+    checkpoints.load_buffer(buffer, path)
+    model.learning_starts = max(0, preset.learning_starts - buffer.size() * buffer.n_envs)
+    if preset.reward == "operator" and saved.device_cost_weight != preset.device_cost_weight:
+        if saved.device_cost_weight == 0.0:
+            raise ValueError(
+                f"--init-buffer: {root} was trained with device_cost_weight = 0: its buffer "
+                "kept no device costs to reweigh"
+            )
+        factor = preset.device_cost_weight / saved.device_cost_weight
+        reweigh_device_costs(buffer, factor)
+
+
+def prepare(
+    preset: TrainPreset,
+    seed: int,
+    out: Path,
+    resume: bool,
+    command: list[str],
+    init_from: Path | None = None,
+    init_buffer: bool = False,
+) -> Session:
     """Check the run folder, then build the model (new: writes config.toml; resumed: loads
-    the last checkpoint, its replay buffer and the run state, after checking the preset)."""
+    the last checkpoint, its replay buffer and the run state, after checking the preset).
+
+    ``init_from`` (a new run only): start from another run's best checkpoint, its networks,
+    optimiser states and entropy temperature, with an empty replay buffer and the step
+    count at 0. The first ``learning_starts`` transitions come from that policy, and it is
+    validated before the first update, so the run's best is never worse on validation than
+    where it started. Use it to fine-tune under other preset fields (a heavier
+    ``device_cost_weight``, say); the networks must have the same shapes. ``init_buffer``:
+    also start from the source run's replay buffer, each stored device cost reweighed to
+    this run's ``device_cost_weight``: without it, a critic refitted on a few thousand
+    on-policy transitions loses the policy (docs/results.md)."""
+    if init_from is not None and resume:
+        raise ValueError("--init-from starts a new run; --resume continues one: choose one")
+    if init_buffer and init_from is None:
+        raise ValueError("--init-buffer needs --init-from")
+    source = init_checkpoint(init_from) if init_from is not None else None
     run = RunDir(Path(out))
     if run.root.exists() and any(run.root.iterdir()) and not resume:
         raise FileExistsError(
@@ -482,6 +555,11 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
         checkpoints.refuse_pickles(run.checkpoints)
         if not run.last.exists():
             raise FileNotFoundError(f"--resume: no checkpoint at {run.last}")
+        if not run.state.exists():  # state.json is written last: the checkpoint is partial
+            raise FileNotFoundError(
+                f"--resume: {run.last} has no {run.state.name} beside it: the run was stopped "
+                "while it saved its first checkpoint; start it again with --overwrite"
+            )
     run.checkpoints.mkdir(parents=True, exist_ok=True)
     plants = SB3HeatupVecEnv(
         num_envs=preset.n_envs,
@@ -511,12 +589,28 @@ def prepare(preset: TrainPreset, seed: int, out: Path, resume: bool, command: li
             raise ValueError(f"--resume: {run.state}: {exc}") from None
         model = build_model(preset, env, seed, run.root / "tensorboard")
         checkpoints.load_model(model, run.last)
+        if "init_from" in tomllib.loads((run.root / "config.toml").read_text()):
+            model.policy_warm_up = True  # a fine-tune's refill, too, comes from its policy
         if state.buffer_saved and run.buffer.exists():
             checkpoints.load_buffer(model.replay_buffer, run.buffer)  # type: ignore[arg-type]
         refill(model, preset, run)
     else:
-        write_text_atomically(run.root / "config.toml", _config_toml(preset, seed, command))
         model = build_model(preset, env, seed, run.root / "tensorboard")
+        if source is not None:
+            try:
+                checkpoints.load_model(model, source)
+            except ValueError as exc:
+                shutil.rmtree(run.root / "tensorboard", ignore_errors=True)
+                run.checkpoints.rmdir()  # made above, still empty: leave no half run
+                raise ValueError(f"--init-from: {exc}") from None
+            model.num_timesteps, model._n_updates = 0, 0
+            model.policy_warm_up = True
+            if init_buffer:
+                carry_buffer(model, preset, source)
+            state = replace(state, next_eval=0)  # validate the starting policy first
+        write_text_atomically(
+            run.root / "config.toml", _config_toml(preset, seed, command, init_from)
+        )
     return Session(RunContext(run, preset, state), model, seed, resume, command)
 
 
@@ -628,6 +722,8 @@ def train(
     test_episodes: int = 100,
     command: list[str] | None = None,
     checkpoint_every_s: float = CHECKPOINT_EVERY_S,
+    init_from: Path | None = None,
+    init_buffer: bool = False,
 ) -> dict[str, Any]:
     """Train, validate periodically, checkpoint (at each validation and every
     ``checkpoint_every_s`` of wall time); end with a test on unseen seeds and the exported
@@ -636,7 +732,7 @@ def train(
         raise ValueError(f"test_episodes = {test_episodes}: need at least 1")
     if not checkpoint_every_s > 0:
         raise ValueError(f"checkpoint_every_s = {checkpoint_every_s}: must be > 0")
-    session = prepare(preset, seed, out, resume, command or sys.argv)
+    session = prepare(preset, seed, out, resume, command or sys.argv, init_from, init_buffer)
     if learn(session, show_progress, checkpoint_every_s):
         return {
             "interrupted": True,

@@ -3,6 +3,7 @@ hold."""
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.agents.actor import ActorPolicy
+from npprl.agents.checkpoints import read_policy
 from npprl.agents.pretrained import PRETRAINED, load_pretrained
 from npprl.baselines.pi import PIController
 from npprl.control.mpc import MPCController, MPCSettings
@@ -41,10 +43,12 @@ def make(
 ) -> ControllerSpec:
     """'pretrained' (or 'pretrained:NAME' for another shipped agent), 'pi', 'mpc' (it plans
     on the plant: ``run_episodes`` binds it to the batch), 'random', 'hold', or a path: a
-    folder with actor.json/actor.pt (as ``npprl train`` writes under RUN/actor) or a run
-    folder containing one. ``heatup_rate_limit_c_per_h``: the limit the episodes run under,
-    for the PI, which ramps its temperature setpoint under it (the MPC reads it from the
-    batch it is bound to; agents see it only through the heat-up-rate feature)."""
+    folder with actor.json/actor.pt (as ``npprl train`` writes under RUN/actor), a run
+    folder containing one, or one of a run's checkpoints (``RUN/checkpoints/last.pt``: its
+    actor in the architecture of ``RUN/actor``, read weights-only).
+    ``heatup_rate_limit_c_per_h``: the limit the episodes run under, for the PI, which
+    ramps its temperature setpoint under it (the MPC reads it from the batch it is bound to;
+    agents see it only through the heat-up-rate feature)."""
     if spec == "pretrained" or spec.startswith("pretrained:"):
         name = spec.partition(":")[2] or PRETRAINED
         return _actor(load_pretrained(name), spec)
@@ -67,12 +71,15 @@ def make(
             return actions_from_setpoints(obs["observation"][:, start : start + 5])
 
         return ControllerSpec("hold", hold, True)
+    path = Path(spec)
     try:
-        return _actor(ActorPolicy.load(actor_dir(Path(spec))), spec)
+        if path.suffix == ".pt" and path.parent.name == "checkpoints":
+            return _actor(checkpoint_actor(path.parent.parent, path.stem), spec)
+        return _actor(ActorPolicy.load(actor_dir(path)), spec)
     except FileNotFoundError:
         raise ValueError(
-            f"controller {spec!r}: use one of {list(NAMES)} or a folder with "
-            "actor.json and actor.pt (a run folder of npprl train)"
+            f"controller {spec!r}: use one of {list(NAMES)}, a folder with "
+            "actor.json and actor.pt (a run folder of npprl train) or RUN/checkpoints/NAME.pt"
         ) from None
 
 
@@ -82,3 +89,19 @@ def actor_dir(path: Path) -> Path:
         if (candidate / "actor.json").exists() and (candidate / "actor.pt").exists():
             return candidate
     raise FileNotFoundError(f"{path}: no actor.json and actor.pt here or in {path / 'actor'}")
+
+
+def checkpoint_actor(
+    run: Path, checkpoint: str = "last", best: ActorPolicy | None = None
+) -> ActorPolicy:
+    """The actor of ``RUN/checkpoints/CHECKPOINT.pt`` in the architecture of ``RUN/actor``
+    (``best``: that actor, loaded already)."""
+    best = best or ActorPolicy.load(run / "actor")
+    actor = copy.deepcopy(best.actor)
+    try:
+        actor.load_sb3(read_policy(run / "checkpoints" / f"{checkpoint}.pt"))
+    except RuntimeError as exc:
+        raise ValueError(
+            f"{run}/checkpoints/{checkpoint}.pt: its actor does not fit {run}/actor ({exc})"
+        ) from None
+    return ActorPolicy(actor, {**best.card, "checkpoint": checkpoint})

@@ -16,7 +16,6 @@ unpickled) and is not written anywhere.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import sys
 from collections.abc import Sequence
@@ -26,28 +25,12 @@ from typing import Any
 import numpy as np
 
 from npprl.agents.actor import ActorPolicy
-from npprl.agents.checkpoints import read_policy
 from npprl.agents.presets import TrainPreset
 from npprl.envs.rollout import run_episodes
+from npprl.evaluation.controllers import checkpoint_actor
 from npprl.evaluation.metrics import wilson_interval
-from npprl.files import write_text_atomically
+from npprl.files import unwritable_file, write_text_atomically
 from npprl.protocol import TEST_SEED
-
-
-def checkpoint_actor(
-    run: Path, checkpoint: str = "last", best: ActorPolicy | None = None
-) -> ActorPolicy:
-    """The actor of ``RUN/checkpoints/CHECKPOINT.pt`` in the architecture of ``RUN/actor``
-    (``best``: that actor, loaded already)."""
-    best = best or ActorPolicy.load(run / "actor")
-    actor = copy.deepcopy(best.actor)
-    try:
-        actor.load_sb3(read_policy(run / "checkpoints" / f"{checkpoint}.pt"))
-    except RuntimeError as exc:
-        raise ValueError(
-            f"{run}/checkpoints/{checkpoint}.pt: its actor does not fit {run}/actor ({exc})"
-        ) from None
-    return ActorPolicy(actor, {**best.card, "checkpoint": checkpoint})
 
 
 def _successes(actor: ActorPolicy, preset: TrainPreset, episodes: int) -> np.ndarray:
@@ -121,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not 1 <= args.episodes <= 10_000:
         parser.error(f"--episodes {args.episodes}: allowed range is 1-10000")
+    problem = args.json and unwritable_file(args.json)
+    if problem:
+        parser.error(f"--json {args.json}: {problem}")
     rows = []
     for run in args.runs:
         try:

@@ -61,7 +61,9 @@ def trial_main(config: dict[str, Any]) -> None:
     th.set_num_threads(int(config["threads"]))
     out = root / "runs" / trial.name
     run = RunDir(out)
-    resume = run.last.is_file()
+    # a checkpoint is whole once its state.json is written (the last of its files): a
+    # worker killed while saving its first one left weights without it, and starts anew
+    resume = run.last.is_file() and run.state.is_file()
     attempt = _note_attempt(
         root,
         trial,
