@@ -412,4 +412,4 @@ def test_init_from_fine_tunes_a_run_from_its_best_checkpoint_and_buffer(tmp_path
         "--actor-net", "32",
     )  # fmt: skip
     assert wide.returncode == 2 and "--init-from" in wide.stderr, wide.stderr
-    assert not target.exists() or not any(target.iterdir())
+    assert not target.exists()

@@ -10,7 +10,6 @@ import json
 import math
 import os
 import platform
-import shutil
 import signal
 import sys
 import threading
@@ -488,7 +487,6 @@ def init_checkpoint(source: Path) -> Path:
         raise FileNotFoundError(
             f"--init-from {source}: no checkpoint at {path} (give a run folder or a .pt file)"
         )
-    checkpoints.read_policy(path)  # readable, weights only: refused before any folder is made
     return path
 
 
@@ -560,7 +558,6 @@ def prepare(
                 f"--resume: {run.last} has no {run.state.name} beside it: the run was stopped "
                 "while it saved its first checkpoint; start it again with --overwrite"
             )
-    run.checkpoints.mkdir(parents=True, exist_ok=True)
     plants = SB3HeatupVecEnv(
         num_envs=preset.n_envs,
         observe_devices=preset.observe_devices,
@@ -599,15 +596,14 @@ def prepare(
         if source is not None:
             try:
                 checkpoints.load_model(model, source)
-            except ValueError as exc:
-                shutil.rmtree(run.root / "tensorboard", ignore_errors=True)
-                run.checkpoints.rmdir()  # made above, still empty: leave no half run
+            except ValueError as exc:  # unreadable, or another network: nothing written yet
                 raise ValueError(f"--init-from: {exc}") from None
             model.num_timesteps, model._n_updates = 0, 0
             model.policy_warm_up = True
             if init_buffer:
                 carry_buffer(model, preset, source)
             state = replace(state, next_eval=0)  # validate the starting policy first
+        run.checkpoints.mkdir(parents=True, exist_ok=True)  # the run folder, once all is read
         write_text_atomically(
             run.root / "config.toml", _config_toml(preset, seed, command, init_from)
         )

@@ -23,10 +23,9 @@ from numpy.typing import NDArray
 
 from npprl.envs.core import TRACE_COLUMNS
 from npprl.evaluation import plots
+from npprl.evaluation.plots import COLUMN
 from npprl.files import unwritable_file
 from npprl.plant import DEVICES
-
-COLUMN = {name: j for j, name in enumerate(TRACE_COLUMNS)}
 
 
 def record_files(records: Path) -> list[Path]:
@@ -82,7 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("records", nargs="+", type=Path)
     parser.add_argument("--plot", type=Path, help="draw one episode of each folder here (PNG)")
-    parser.add_argument("--episode", type=int, help="its seed (default: each folder's first)")
+    parser.add_argument(
+        "--episode",
+        type=int,
+        help="with --plot: the seed of the episode to draw (default: each folder's first)",
+    )
     args = parser.parse_args(argv)
     problem = args.plot and unwritable_file(args.plot)
     if problem:
@@ -92,6 +95,8 @@ def main(argv: list[str] | None = None) -> int:
         for folder in args.records:
             by_hour, n = travel_by_hour(folder)
             print(table(str(folder), by_hour, n))
+            if not args.plot:
+                continue
             files = record_files(folder)
             if args.episode is not None:
                 files = [f for f in files if f.stem.endswith(f"-seed{args.episode}")]
