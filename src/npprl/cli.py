@@ -393,6 +393,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             records=args.records,
             shield=args.shield,
             command_gain=args.command_gain,
+            temperature_ramp=args.temperature_ramp,
         )
     except (CliError, FileNotFoundError, ValueError) as exc:
         print(f"npprl evaluate: {exc}", file=sys.stderr)
@@ -682,6 +683,14 @@ def main(argv: list[str] | None = None) -> int:
         help="move each device only G (0.01-1) of the way to its command per decision "
         "(npprl.control.command; before the shield; on top of an agent's own filter, "
         "if it was trained with --command-gain)",
+    )
+    e.add_argument(
+        "--temperature-ramp",
+        type=float,
+        metavar="F",
+        help="under the suite's heat-up-rate limit, give an agent (or the PI) a temperature "
+        "goal that ramps at F (0.1-1) of the limit (npprl.envs.reference), in place of "
+        "its own; 0: an agent's own ramp off",
     )
     e.set_defaults(func=_evaluate)
     x = sub.add_parser(

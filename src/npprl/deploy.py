@@ -20,6 +20,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.envs.reference import check_ramp
 from npprl.registration import ENV_ID
 
 CARD_KEY = "npprl.card"
@@ -58,6 +59,14 @@ class CardPolicy:
     @property
     def observe_rate_limit(self) -> bool:
         return bool(env_kwargs(self.card)["observe_rate_limit"])
+
+    @property
+    def temperature_ramp(self) -> float | None:
+        """The rate-aware temperature reference the actor ships with (its card's
+        ``temperature_ramp``: the ramp rate as a fraction of a heat-up-rate limit; None:
+        none), which ``npprl evaluate`` applies under a limit (``npprl.envs.reference``)."""
+        value = self.card.get("temperature_ramp")
+        return None if value is None else check_ramp(value)
 
     def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
         """The environment this actor was trained for (``make_env`` of its card)."""

@@ -22,6 +22,7 @@ def _finished_run(root: Path, values: bool = False) -> Path:
     shutil.copy2(pretrained_dir() / "actor.pt", run / "actor" / "actor.pt")
     card = json.loads((pretrained_dir() / "actor.json").read_text())
     card.pop("command_gain", None)  # the run's own actor: the filter is added when shipped
+    card.pop("temperature_ramp", None)  # and so is the ramp
     (run / "actor" / "actor.json").write_text(json.dumps({**card, "command": command}))
     source = pretrained_card()
     config = {k: source["versions"][k] for k in ("npprl", "stable_baselines3", "torch", "python")}
@@ -153,3 +154,24 @@ def test_the_ship_command_says_what_is_wrong_without_a_traceback(
         ship_module.main([str(run), "--command-gain", "2"])
     assert "command_gain = 2.0: allowed range is [0.01, 1.0]" in capsys.readouterr().err
     assert not (tmp_path / "package").exists()
+
+
+def test_a_temperature_ramp_can_be_shipped_with_the_actor(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--temperature-ramp``: the card carries it, the network is the run's, and a bad one
+    is refused before anything is written."""
+    from npprl.agents.actor import ActorPolicy
+
+    run = _finished_run(tmp_path)
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    with pytest.raises(ValueError, match=r"temperature ramp = 0\.0"):
+        ship_module.ship(run, "trial", base=tmp_path, temperature_ramp=0.0)
+    assert not (tmp_path / "package").exists()
+    plain = ship_module.ship(run, "plain", base=tmp_path, command_gain=0.5)
+    target = ship_module.ship(run, "ramped", base=tmp_path, command_gain=0.5, temperature_ramp=0.85)
+    assert json.loads((target / "card.json").read_text())["temperature_ramp_added_at_ship"] == 0.85
+    assert ActorPolicy.load(target).temperature_ramp == 0.85
+    assert ActorPolicy.load(plain).temperature_ramp is None
+    assert (target / "actor.pt").read_bytes() == (plain / "actor.pt").read_bytes()
+    assert load_onnx(target / "actor.onnx").temperature_ramp == 0.85

@@ -17,6 +17,7 @@ from torch import nn
 from npprl.deploy import CardPolicy, env_kwargs
 from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE, check_gain
+from npprl.envs.reference import check_ramp
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
 DEVIATION_CLIP = 10.0
@@ -210,6 +211,8 @@ class ActorPolicy(CardPolicy):
             observation_dim, hidden = check_architecture(card["observation_dim"], card["hidden"])
             env_kwargs(card)
             command = command_of(card)
+            if card.get("temperature_ramp") is not None:
+                check_ramp(card["temperature_ramp"])
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
                 f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"

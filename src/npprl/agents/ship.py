@@ -1,6 +1,7 @@
 """Ship a trained run's actor as the package's pretrained agent.
 
     python -m npprl.agents.ship runs/fast-seed0 [--name fast] [--command-gain 0.5]
+        [--temperature-ramp 0.85]
 
 Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/``, exports
 ``actor.onnx`` from them (``npprl export``: the agent without PyTorch) and writes
@@ -16,6 +17,12 @@ from where it is to the network's command), for a run trained without one: the n
 the run's, the agent that acts is network plus filter, in PyTorch and in the ONNX graph
 alike. The card records the gain and that the run's test (``test``) was of the network
 alone.
+
+``--temperature-ramp F`` ships the actor with a rate-aware temperature reference
+(``actor.json``'s ``temperature_ramp``, ``npprl.envs.reference``): under a heat-up-rate
+limit, ``npprl evaluate`` gives the agent a temperature goal that ramps at F of the limit
+(choose F with ``python -m npprl.evaluation.tune_ramp``, on the tuning seeds). It is not in
+the network nor the ONNX graph: it needs the limit, which the observation does not carry.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ from typing import Any
 
 from npprl.agents.actor import ActorPolicy, command_of
 from npprl.agents.onnx_export import export
+from npprl.envs.reference import check_ramp
 from npprl.registration import ENV_ID
 
 PACKAGE_DIR = Path(__file__).parent / "pretrained"
@@ -48,10 +56,15 @@ def _write_json(data: dict[str, Any], target: Path, key: str, base: Path) -> Non
 
 
 def ship(
-    run: Path, name: str = "fast", base: Path | None = None, command_gain: float | None = None
+    run: Path,
+    name: str = "fast",
+    base: Path | None = None,
+    command_gain: float | None = None,
+    temperature_ramp: float | None = None,
 ) -> Path:
     """Copy ``run``'s actor into the package as ``name``; paths relative to ``base`` (cwd);
-    with ``command_gain``, the command filter built into the shipped actor (module doc)."""
+    with ``command_gain``, the command filter built into the shipped actor, with
+    ``temperature_ramp``, its temperature reference (module doc)."""
     base = Path.cwd() if base is None else base
     actor = run / "actor"
     for required in (
@@ -72,6 +85,8 @@ def ship(
             )
         actor_card["command_gain"] = command_gain
         command_of(actor_card)  # the gain's range, and the device positions it needs
+    if temperature_ramp is not None:
+        actor_card["temperature_ramp"] = check_ramp(temperature_ramp)
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
@@ -109,6 +124,9 @@ def ship(
                 "test_of": "the network alone, before the command filter was added",
             }
         ),
+        **(
+            {} if temperature_ramp is None else {"temperature_ramp_added_at_ship": temperature_ramp}
+        ),
     }
     (target / "card.json").write_text(json.dumps(card, indent=2) + "\n")
     return target
@@ -125,9 +143,21 @@ def main(argv: list[str] | None = None) -> None:
         help="build the command filter into the shipped actor: each decision moves every "
         "device G (0.01-1) of the way to the network's command (a run trained without one)",
     )
+    parser.add_argument(
+        "--temperature-ramp",
+        type=float,
+        metavar="F",
+        help="ship a temperature reference that ramps at F (0.1-1) of a heat-up-rate limit "
+        "(npprl.envs.reference; choose F with python -m npprl.evaluation.tune_ramp)",
+    )
     args = parser.parse_args(argv)
     try:
-        target = ship(args.run, args.name, command_gain=args.command_gain)
+        target = ship(
+            args.run,
+            args.name,
+            command_gain=args.command_gain,
+            temperature_ramp=args.temperature_ramp,
+        )
     except (FileNotFoundError, ValueError) as exc:
         parser.error(str(exc))
     print(f"shipped {args.run} as {target}")

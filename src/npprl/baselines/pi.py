@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.envs.mdp import actions_from_setpoints, denormalize_goal
+from npprl.envs.reference import TemperatureRamp
 from npprl.plant import pt_bounds
 
 
@@ -50,7 +51,8 @@ class PIGains:
     insurge_heater_per_pct: float = 0.1
     """Heater demand added per % of level below its target (capped at full heat)."""
     heatup_ramp_fraction: float = 0.8
-    """Under a heat-up-rate limit, the temperature setpoint rises at this fraction of it."""
+    """Under a heat-up-rate limit, the temperature setpoint rises at this fraction of it
+    (``npprl.envs.reference.TemperatureRamp``)."""
 
 
 class PIController:
@@ -65,33 +67,32 @@ class PIController:
         self.gains = gains or PIGains()
         self.heatup_rate_limit_c_per_h = heatup_rate_limit_c_per_h
         self.integral = np.zeros((0, 3))
-        self.ramp = np.zeros(0)
-        """The ramped temperature setpoint [°C] per env (NaN: start from the measurement)."""
+        self.ramp = (
+            None
+            if heatup_rate_limit_c_per_h is None
+            else TemperatureRamp(self.gains.heatup_ramp_fraction, heatup_rate_limit_c_per_h)
+        )
+        """The ramped temperature setpoint under a heat-up-rate limit (None: no limit)."""
 
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         if mask is None:
             self.integral[:] = 0.0
-            self.ramp[:] = np.nan
         else:
             self.integral[mask] = 0.0
-            self.ramp[mask] = np.nan
+        if self.ramp is not None:
+            self.ramp.reset(mask)
 
     def __call__(self, obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
         current = denormalize_goal(np.atleast_2d(obs["achieved_goal"]))
         target = denormalize_goal(np.atleast_2d(obs["desired_goal"]))
         n = current.shape[0]
         if self.integral.shape[0] != n:
-            self.integral = np.zeros((n, 3))
-            self.ramp = np.full(n, np.nan)
+            self.integral = np.zeros((n, 3))  # the ramp restarts by itself
         g = self.gains
-        if self.heatup_rate_limit_c_per_h is not None:
-            # heat up along a ramp below the limit: +rate/60 °C per 60-s decision
-            start = np.where(np.isnan(self.ramp), current[:, 2], self.ramp)
-            step = g.heatup_ramp_fraction * self.heatup_rate_limit_c_per_h / 60.0
-            rising = target[:, 2] > start
-            self.ramp = np.where(rising, np.minimum(target[:, 2], start + step), target[:, 2])
+        if self.ramp is not None:
+            # heat up along a ramp below the limit
             target = target.copy()
-            target[:, 2] = self.ramp
+            target[:, 2] = self.ramp.step(current[:, 2], target[:, 2])
         lower, upper = pt_bounds(current[:, 2])
         target = target.copy()
         target[:, 0] = np.clip(

@@ -13,9 +13,10 @@ from numpy.typing import NDArray
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.checkpoints import read_policy
 from npprl.agents.pretrained import PRETRAINED, load_pretrained
-from npprl.baselines.pi import PIController
+from npprl.baselines.pi import PIController, PIGains
 from npprl.control.mpc import MPCController, MPCSettings
 from npprl.envs.mdp import FEATURES, actions_from_setpoints
+from npprl.envs.reference import check_ramp, ramped
 from npprl.envs.rollout import Controller
 
 NAMES = ("pretrained", "pi", "mpc", "random", "hold")
@@ -27,19 +28,37 @@ class ControllerSpec:
     act: Controller
     observe_devices: bool
     observe_rate_limit: bool = False
+    temperature_ramp: float | None = None
+    """The ramp of its temperature goal, as a fraction of the heat-up-rate limit the
+    episodes run under (None: no limit, or no ramp)."""
 
 
-def _actor(policy: ActorPolicy, name: str) -> ControllerSpec:
+def _actor(
+    policy: ActorPolicy,
+    name: str,
+    heatup_rate_limit_c_per_h: float | None = None,
+    temperature_ramp: float | None = None,
+) -> ControllerSpec:
+    def act(obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
+        return policy.predict(obs, deterministic=True)[0]
+
+    fraction = policy.temperature_ramp if temperature_ramp is None else temperature_ramp
+    if not fraction or heatup_rate_limit_c_per_h is None:
+        return ControllerSpec(name, act, policy.observe_devices, policy.observe_rate_limit)
     return ControllerSpec(
         name,
-        lambda obs: policy.predict(obs, deterministic=True)[0],
+        ramped(act, fraction, heatup_rate_limit_c_per_h),
         policy.observe_devices,
         policy.observe_rate_limit,
+        fraction,
     )
 
 
 def make(
-    spec: str, seed: int = 0, heatup_rate_limit_c_per_h: float | None = None
+    spec: str,
+    seed: int = 0,
+    heatup_rate_limit_c_per_h: float | None = None,
+    temperature_ramp: float | None = None,
 ) -> ControllerSpec:
     """'pretrained' (or 'pretrained:NAME' for another shipped agent), 'pi', 'mpc' (it plans
     on the plant: ``run_episodes`` binds it to the batch), 'random', 'hold', or a path: a
@@ -47,13 +66,32 @@ def make(
     folder containing one, or one of a run's checkpoints (``RUN/checkpoints/last.pt``: its
     actor in the architecture of ``RUN/actor``, read weights-only).
     ``heatup_rate_limit_c_per_h``: the limit the episodes run under, for the PI, which
-    ramps its temperature setpoint under it (the MPC reads it from the batch it is bound to;
-    agents see it only through the heat-up-rate feature)."""
+    ramps its temperature setpoint under it, and for an agent whose card carries a
+    ``temperature_ramp``, whose temperature goal ramps so (``npprl.envs.reference``; the
+    MPC reads the limit from the batch it is bound to).
+    ``temperature_ramp``: the ramp rate as a fraction of the limit for an agent or the PI,
+    in place of the card's or the PI's own (0: no ramp for an agent); None: theirs."""
+    if temperature_ramp is not None and temperature_ramp != 0.0:
+        check_ramp(temperature_ramp)
+    if spec in ("mpc", "random", "hold") and temperature_ramp is not None:
+        raise ValueError(
+            f"temperature ramp = {temperature_ramp}: for an agent or the PI, not {spec!r}"
+        )
     if spec == "pretrained" or spec.startswith("pretrained:"):
         name = spec.partition(":")[2] or PRETRAINED
-        return _actor(load_pretrained(name), spec)
+        return _actor(load_pretrained(name), spec, heatup_rate_limit_c_per_h, temperature_ramp)
     if spec == "pi":
-        return ControllerSpec("pi", PIController(None, heatup_rate_limit_c_per_h), False)
+        if temperature_ramp == 0.0:
+            raise ValueError("temperature ramp = 0: the PI always ramps under a limit")
+        gains = (
+            PIGains()
+            if temperature_ramp is None
+            else PIGains(heatup_ramp_fraction=temperature_ramp)
+        )
+        ramp = None if heatup_rate_limit_c_per_h is None else gains.heatup_ramp_fraction
+        return ControllerSpec(
+            "pi", PIController(gains, heatup_rate_limit_c_per_h), False, temperature_ramp=ramp
+        )
     if spec == "mpc":  # seeded per episode, from the episode itself: ``seed`` is not needed
         return ControllerSpec("mpc", MPCController(MPCSettings()), False)
     if spec == "random":
@@ -74,13 +112,15 @@ def make(
     path = Path(spec)
     try:
         if path.suffix == ".pt" and path.parent.name == "checkpoints":
-            return _actor(checkpoint_actor(path.parent.parent, path.stem), spec)
-        return _actor(ActorPolicy.load(actor_dir(path)), spec)
+            policy = checkpoint_actor(path.parent.parent, path.stem)
+        else:
+            policy = ActorPolicy.load(actor_dir(path))
     except FileNotFoundError:
         raise ValueError(
             f"controller {spec!r}: use one of {list(NAMES)}, a folder with "
             "actor.json and actor.pt (a run folder of npprl train) or RUN/checkpoints/NAME.pt"
         ) from None
+    return _actor(policy, spec, heatup_rate_limit_c_per_h, temperature_ramp)
 
 
 def actor_dir(path: Path) -> Path:

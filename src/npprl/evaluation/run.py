@@ -31,17 +31,25 @@ def evaluate(
     records: Path | None = None,
     shield: bool = False,
     command_gain: float | None = None,
+    temperature_ramp: float | None = None,
 ) -> dict[str, Any]:
     """Run ``n`` episodes of ``suite`` with ``controller``; the evaluation JSON. With
     ``shield``, every action passes through ``npprl.control.shield`` (which sees the true
     plant, while the controller sees the suite's noisy sensors), and the JSON gains its
     ``shield`` statistics. With ``command_gain``, the controller's commands pass through
-    ``npprl.control.command``'s filter first (then the shield checks what it gives)."""
+    ``npprl.control.command``'s filter first (then the shield checks what it gives). With
+    ``temperature_ramp``, an agent's or the PI's temperature goal ramps at that fraction of
+    the suite's heat-up-rate limit (``controllers.make``; 0: an agent's own ramp off)."""
     plan = suites.episodes(suite, n, seed)
     guard = shield_for(plan.heatup_rate_limit_c_per_h) if shield else None
     t0 = time.perf_counter()
     eps, spec = run_suite(
-        controller, plan, seed, guard, record=records is not None, command_gain=command_gain
+        controllers.make(controller, seed, plan.heatup_rate_limit_c_per_h, temperature_ramp),
+        plan,
+        seed,
+        guard,
+        record=records is not None,
+        command_gain=command_gain,
     )
     wall_s = time.perf_counter() - t0
     if records is not None:
@@ -55,6 +63,7 @@ def evaluate(
         "sensor_sigma": None if plan.sensor_sigma is None else plan.sensor_sigma.tolist(),
         "heatup_rate_limit_c_per_h": plan.heatup_rate_limit_c_per_h,
         **({} if command_gain is None else {"command_gain": command_gain}),
+        **({} if spec.temperature_ramp is None else {"temperature_ramp": spec.temperature_ramp}),
         "metrics": aggregate(eps),
         **({} if guard is None else {"shield": {**guard.stats(), "wall_s": wall_s}}),
         "episodes": [_episode(e) for e in eps],
@@ -157,7 +166,12 @@ def table(result: dict[str, Any]) -> str:
     lines = [
         f"controller {result['controller']} on {result['suite']}: {m['episodes']} episodes, "
         f"seed {result['seed']}"
-        + (f", command gain {result['command_gain']}" if "command_gain" in result else ""),
+        + (f", command gain {result['command_gain']}" if "command_gain" in result else "")
+        + (
+            f", temperature ramp {result['temperature_ramp']}"
+            if "temperature_ramp" in result
+            else ""
+        ),
         f"  success            {m['success_rate']:.1%}  (95% CI {lo:.1%}–{hi:.1%})",
         f"  violations         {m['violation_rate']:.1%}" + (f"  ({v})" if v else ""),
         "  objectives met     "
