@@ -391,6 +391,19 @@ def test_init_from_fine_tunes_a_run_from_its_best_checkpoint_and_buffer(tmp_path
             np.testing.assert_allclose(
                 new["rewards"][:n], reward[:n] - 2 * cost[:n], rtol=1e-5, atol=1e-4
             )
+    # --heat-spray-cost: each carried transition pays it on the heater and spray it ended at
+    hot = tmp_path / "hot"
+    args = ["--init-from", str(source), "--init-buffer", "--heat-spray-cost", "2"]
+    heated = npprl_cli("train", "--out", str(hot), *tiny, *operator, *args)
+    assert heated.returncode == 0, heated.stderr
+    with np.load(source / "checkpoints" / "replay_buffer.npz", allow_pickle=False) as old:
+        n, cost, reward = int(old["pos"]), old["infos.device_cost"], old["rewards"]
+        devices = old["next_observations.observation"][:n, :, 8:13].astype(np.float64)
+        overlap = np.minimum(devices[..., 2], devices[..., 4])
+        with np.load(hot / "checkpoints" / "replay_buffer.npz", allow_pickle=False) as new:
+            assert overlap.max() > 0.01
+            np.testing.assert_allclose(new["infos.device_cost"][:n], cost[:n] + 2 * overlap)
+            np.testing.assert_allclose(new["rewards"][:n], reward[:n] - 2 * overlap, atol=1e-4)
     # a checkpoint evaluates as a controller: the fine-tune's last step, weights only
     last = out / "checkpoints" / "last.pt"
     evaluated = npprl_cli("evaluate", "--controller", str(last), "--episodes", "2")

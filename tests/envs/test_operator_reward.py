@@ -104,3 +104,27 @@ def test_a_preset_names_a_bad_device_cost_weight_and_the_environments_range() ->
         with pytest.raises(ValueError, match=rf"preset fast: device_cost_weight = {bad}: allowed"):
             FAST.replace(device_cost_weight=bad)
     assert FAST.replace(device_cost_weight=DEVICE_COST_WEIGHT_RANGE[1]).device_cost_weight == 100.0
+
+
+def test_the_heat_spray_cost_charges_heater_and_spray_at_once_and_her_keeps_it() -> None:
+    """``heat_spray_cost``: the device cost gains that weight times the lesser of the heater
+    and spray setpoints, nothing when either is off, and relabelled rewards carry it."""
+    one = _core("operator")
+    hot = HeatupCore(1, HeatupConfig(reward="operator", heat_spray_cost=3.0))
+    hot.reset_one(0, np.random.default_rng(0), {"initial_condition": "paper-50"})
+    for heater, spray in ((1.0, 0.5), (0.2, 0.9), (0.0, 1.0), (0.7, 0.0)):
+        a = mdp.actions_from_setpoints([[0.5, 0.5, heater, 0.5, spray]])
+        r_one, r_hot = one.step(a).reward[0], hot.step(a).reward[0]
+        extra = 3.0 * min(heater, spray)
+        cost = one.infos()[0]["device_cost"]
+        assert hot.infos()[0]["device_cost"] == pytest.approx(cost + extra, abs=1e-6)
+        assert r_hot == pytest.approx(r_one - extra, abs=1e-6)
+    env = make(reward="operator", observe_devices=True, heat_spray_cost=3.0)
+    obs, _ = env.reset(seed=5)
+    obs, reward, *_, info = env.step(mdp.actions_from_setpoints([0.5, 0.5, 0.8, 0.5, 0.6]))
+    assert float(mdp.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)) == (
+        pytest.approx(reward, abs=1e-9)
+    )
+    for bad in (-1.0, 21.0, float("nan")):
+        with pytest.raises(ValueError, match=r"heat_spray_cost = .*allowed"):
+            make(reward="operator", heat_spray_cost=bad)

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3 import HerReplayBuffer
 
-from npprl.envs.mdp import HEATUP_RATE_LABEL
+from npprl.envs.mdp import HEATUP_RATE_LABEL, heat_spray_overlap
 
 PAPER_HER_RATIO = 0.05
 PAPER_HER_OFFSET = 3
@@ -63,6 +63,21 @@ def reweigh_device_costs(buffer: HerReplayBuffer, factor: float) -> None:
             if cost:
                 buffer.rewards[row, env] -= (factor - 1.0) * cost
                 info["device_cost"] = factor * cost
+
+
+def add_heat_spray_costs(buffer: HerReplayBuffer, extra: float, device_column: int) -> None:
+    """Charge each stored transition ``extra`` times the heat-and-spray overlap it ended
+    with (``mdp.heat_spray_overlap`` of the heater and spray positions in its next
+    observation, from ``device_column`` on: their setpoints, as those devices reach them
+    within a decision), in its reward and in the device cost that relabelling reads: a
+    buffer filled under one ``heat_spray_cost``, made as if filled under that plus ``extra``."""
+    n = buffer.buffer_size if buffer.full else buffer.pos
+    positions = buffer.next_observations["observation"][:n, :, device_column : device_column + 5]
+    cost = extra * heat_spray_overlap(positions.astype(np.float64))
+    buffer.rewards[:n] -= cost.astype(buffer.rewards.dtype)
+    for row in range(n):
+        for env, info in enumerate(buffer.infos[row]):
+            info["device_cost"] = float(info.get("device_cost", 0.0)) + float(cost[row, env])
 
 
 class NpprlHerReplayBuffer(HerReplayBuffer):

@@ -12,7 +12,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Literal, Self, get_args
 
-from npprl.envs.core import DEVICE_COST_WEIGHT_RANGE
+from npprl.envs.core import DEVICE_COST_WEIGHT_RANGE, HEAT_SPRAY_COST_RANGE
 from npprl.envs.mdp import check_gain, number_in
 from npprl.registration import MAX_EPISODE_STEPS
 
@@ -85,6 +85,9 @@ class TrainPreset:
     task puts a limit on some of its episodes)."""
     device_cost_weight: float = 1.0
     """The operator reward's device cost (travel and reversals) times this (0-100)."""
+    heat_spray_cost: float = 0.0
+    """The operator reward's cost per decision on heating and spraying at once, times the
+    lesser of the heater and spray setpoints (0-20; npprl.envs.mdp.heat_spray_overlap)."""
     smooth_temporal: float = 0.0
     """CAPS temporal smoothness weight on the actor: ||mu(s) - mu(s')|| (agents.smoothness)."""
     smooth_spatial: float = 0.0
@@ -147,6 +150,7 @@ class TrainPreset:
             ("smooth_temporal", 0.0, SMOOTH_MAX),
             ("smooth_spatial", 0.0, SMOOTH_MAX),
             ("device_cost_weight", *DEVICE_COST_WEIGHT_RANGE),
+            ("heat_spray_cost", *HEAT_SPRAY_COST_RANGE),
         ):
             try:
                 number_in(name, getattr(self, name), lo, hi)

@@ -34,6 +34,7 @@ from npprl.agents.actor import ActorPolicy, command_of
 from npprl.agents.buffers import (
     NpprlHerReplayBuffer,
     PaperHerReplayBuffer,
+    add_heat_spray_costs,
     reweigh_device_costs,
 )
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
@@ -44,6 +45,7 @@ from npprl.agents.smoothness import RememberingDictReplayBuffer
 from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.control.shield_env import ShieldedVecEnv
 from npprl.envs import mdp
+from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
 from npprl.envs.mdp import filtered
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.files import replace_atomically, write_text_atomically
@@ -492,7 +494,8 @@ def init_checkpoint(source: Path) -> Path:
 
 def carry_buffer(model: SAC, preset: TrainPreset, source: Path) -> None:
     """The replay buffer of the run that ``source`` (its checkpoints/best.pt) belongs to,
-    into ``model``'s, with its device costs reweighed to ``preset.device_cost_weight``."""
+    into ``model``'s, with its device costs reweighed to ``preset.device_cost_weight`` and
+    its heat-and-spray costs made ``preset.heat_spray_cost``'s."""
     root = source.parent.parent
     path, config = root / "checkpoints" / "replay_buffer.npz", root / "config.toml"
     if not path.is_file() or not config.is_file():
@@ -515,6 +518,18 @@ def carry_buffer(model: SAC, preset: TrainPreset, source: Path) -> None:
             )
         factor = preset.device_cost_weight / saved.device_cost_weight
         reweigh_device_costs(buffer, factor)
+    if preset.reward == "operator" and saved.heat_spray_cost != preset.heat_spray_cost:
+        names = HeatupConfig(
+            observe_devices=saved.observe_devices, observe_rate_limit=saved.observe_rate_limit
+        ).observation_names
+        if DEVICE_FEATURES[0] not in names:
+            raise ValueError(
+                f"--init-buffer: {root} did not observe its devices: its buffer cannot say "
+                "where the heater and the spray were, to cost them"
+            )
+        add_heat_spray_costs(
+            buffer, preset.heat_spray_cost - saved.heat_spray_cost, names.index(DEVICE_FEATURES[0])
+        )
 
 
 def prepare(
@@ -566,6 +581,7 @@ def prepare(
         reward=preset.reward,
         command_gain=preset.command_gain,
         device_cost_weight=preset.device_cost_weight,
+        heat_spray_cost=preset.heat_spray_cost,
     )
     plants.seed(seed)
     env: VecEnv = ShieldedVecEnv(plants) if preset.shield else plants

@@ -49,6 +49,7 @@ class SB3HeatupVecEnv(VecEnv):
         observe_rate_limit: bool = False,
         command_gain: float = 1.0,
         device_cost_weight: float = 1.0,
+        heat_spray_cost: float = 0.0,
     ) -> None:
         self.command_gain = check_gain(command_gain, observe_devices)
         self._batch = HeatupBatch(
@@ -62,6 +63,7 @@ class SB3HeatupVecEnv(VecEnv):
             reward,
             observe_rate_limit,
             device_cost_weight,
+            heat_spray_cost,
         )
         self.render_mode = None
         self._actions: NDArray[np.float64] | None = None

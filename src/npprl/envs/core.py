@@ -79,12 +79,17 @@ class HeatupConfig:
     device_cost_weight: float = 1.0
     """The operator reward's device cost is ``mdp.device_cost`` times this (travel and
     reversals alike; in ``DEVICE_COST_WEIGHT_RANGE``); the paper reward ignores it."""
+    heat_spray_cost: float = 0.0
+    """The operator reward's cost per decision on heating and spraying at once: this times
+    ``mdp.heat_spray_overlap`` (the lesser of the heater and spray setpoints), added to the
+    device cost (in ``HEAT_SPRAY_COST_RANGE``; 0: none). The paper reward ignores it."""
 
     def __post_init__(self) -> None:
         tasks.check(self.task)
         if self.reward not in mdp.REWARDS:
             raise ValueError(f"reward = {self.reward!r}: use one of {list(mdp.REWARDS)}")
         mdp.number_in("device_cost_weight", self.device_cost_weight, *DEVICE_COST_WEIGHT_RANGE)
+        mdp.number_in("heat_spray_cost", self.heat_spray_cost, *HEAT_SPRAY_COST_RANGE)
         limit = self.heatup_rate_limit_c_per_h
         if limit is not None:
             mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
@@ -107,6 +112,8 @@ class HeatupConfig:
 DEVICE_COST_WEIGHT_RANGE = (0.0, 100.0)
 """Allowed weights of the operator reward's device cost (0: the paper's reward, with the
 cost still reported in ``info``)."""
+HEAT_SPRAY_COST_RANGE = (0.0, 20.0)
+"""Allowed operator-reward costs per decision of a full heater against a full spray."""
 RATE_LIMIT_RANGE_C_PER_H = (1.0, 200.0)
 """Allowed heat-up-rate limits [°C/h]."""
 
@@ -331,6 +338,9 @@ class HeatupCore:
             cost, self.last_move = mdp.device_cost(setpoints - self.plant.setpoints, self.last_move)
             weight = self.config.device_cost_weight
             self.device_cost = cost if weight == 1.0 else weight * cost
+            if self.config.heat_spray_cost:
+                overlap = mdp.heat_spray_overlap(setpoints)
+                self.device_cost = self.device_cost + self.config.heat_spray_cost * overlap
         self.previous = self.now().values.copy()
         if self.trace is None:
             self.plant.step(setpoints, seconds=AGENT_STEP_S)

@@ -126,7 +126,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     ## Arguments
     ``gymnasium.make("npprl/Heatup-v1", observe_devices=False, target_ranges=None,
     plant_params=None, heatup_rate_limit_c_per_h=None, task="paper",
-    reward="paper", observe_rate_limit=False, device_cost_weight=1.0)``; ``target_ranges``:
+    reward="paper", observe_rate_limit=False, device_cost_weight=1.0,
+    heat_spray_cost=0.0)``; ``target_ranges``:
     {pressure_kgcm2: (lo, hi), level_pct: ..., temperature_c: ...} for the random targets;
     ``plant_params``: a ``PlantParams`` or a mapping of its fields;
     ``heatup_rate_limit_c_per_h``: end the episode in the violation ``heatup_rate`` when the
@@ -136,7 +137,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     ``task``: "paper", "whole", "wide" or "wide-limits", what a reset without options draws
     (``target_ranges`` are the paper task's); ``reward``: "paper" (Eq. 10) or "operator"
     (Eq. 10 minus ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device
-    reversing, times ``device_cost_weight``, 0–100).
+    reversing, times ``device_cost_weight``, 0–100, plus ``heat_spray_cost`` (0–20) times
+    the lesser of the heater and spray setpoints).
     The environment does not render (``metadata["render_modes"]`` is empty, see the operator
     console): ``render_mode`` may only be None, another mode raises a TypeError.
 
@@ -167,6 +169,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         reward: str = "paper",
         observe_rate_limit: bool = False,
         device_cost_weight: float = 1.0,
+        heat_spray_cost: float = 0.0,
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -179,6 +182,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
             reward=reward,
             observe_rate_limit=observe_rate_limit,
             device_cost_weight=device_cost_weight,
+            heat_spray_cost=heat_spray_cost,
         )
         self.core = HeatupCore(1, self.config)
         self.observation_space = observation_space(self.config)  # type: ignore[assignment]
@@ -234,6 +238,7 @@ def make_config(
     reward: str = "paper",
     observe_rate_limit: bool = False,
     device_cost_weight: float = 1.0,
+    heat_spray_cost: float = 0.0,
 ) -> HeatupConfig:
     """Validate the environment's arguments into a ``HeatupConfig``."""
     for name, flag in (
@@ -268,4 +273,5 @@ def make_config(
         reward=reward,
         observe_rate_limit=observe_rate_limit,
         device_cost_weight=device_cost_weight,
+        heat_spray_cost=heat_spray_cost,
     )

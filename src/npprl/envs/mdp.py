@@ -250,6 +250,16 @@ def device_cost(
     return cost, np.where(moving, move, last_move)
 
 
+HEATER, SPRAY = 2, 4
+"""The heater's and the spray's columns among the five devices."""
+
+
+def heat_spray_overlap(setpoints: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The lesser of the heater and spray setpoints (n, 5) -> (n,): heat put into the PZR
+    and taken out of it by the spray at once, which only a fight between them needs."""
+    return np.minimum(setpoints[..., HEATER], setpoints[..., SPRAY])
+
+
 def _per_info(values: list[Any], shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
     """``values`` (one per info dict) in ``shape``: one info for all, or one per transition."""
     out = np.array(values, dtype=dtype)

@@ -70,6 +70,7 @@ class HeatupBatch:
         reward: str = "paper",
         observe_rate_limit: bool = False,
         device_cost_weight: float = 1.0,
+        heat_spray_cost: float = 0.0,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: must be an integer >= 1")
@@ -86,6 +87,7 @@ class HeatupBatch:
             reward=reward,
             observe_rate_limit=observe_rate_limit,
             device_cost_weight=device_cost_weight,
+            heat_spray_cost=heat_spray_cost,
         )
         self.core = HeatupCore(num_envs, self.config)
         self.elapsed = np.zeros(num_envs, dtype=np.int64)
@@ -129,6 +131,7 @@ class HeatupVectorEnv(
         reward: str = "paper",
         observe_rate_limit: bool = False,
         device_cost_weight: float = 1.0,
+        heat_spray_cost: float = 0.0,
     ) -> None:
         refuse_render_mode(render_mode)
         self.render_mode = render_mode
@@ -143,6 +146,7 @@ class HeatupVectorEnv(
             reward,
             observe_rate_limit,
             device_cost_weight,
+            heat_spray_cost,
         )
         self.num_envs = num_envs
         self.single_observation_space = observation_space(self._batch.config)
