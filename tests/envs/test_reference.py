@@ -157,3 +157,19 @@ def test_the_tuning_command_runs_on_the_tuning_seeds_and_writes_its_json(
     data = json.loads(out.read_text())
     assert [r["temperature_ramp"] for r in data["rows"]] == [None, 0.9]
     assert data["pi"]["episodes"] == 2
+
+
+def test_an_explained_episode_under_a_limit_explains_the_goal_the_agent_was_given() -> None:
+    """``explain_episode`` runs the agent as evaluation does: under tech-spec's limit the
+    goal it saw (and whose attribution is shown) is its ramp, not the final target."""
+    from npprl.agents.pretrained import load_pretrained
+    from npprl.evaluation.explained import explain_episode
+
+    policy = load_pretrained()
+    done = explain_episode(policy, "tech-spec", 0, steps=4)
+    seen = denormalize_goal(done.observations["desired_goal"][:3])
+    measured = denormalize_goal(done.observations["achieved_goal"][0])
+    step = policy.temperature_ramp * 28.0 / 60.0
+    assert np.allclose(seen[:, 2], measured[2] + step * np.arange(1, 4), atol=1e-3)
+    target = done.run.final_info["target"]["temperature_c"]
+    assert target > seen[-1, 2] + 10.0

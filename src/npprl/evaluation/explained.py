@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from npprl.agents.actor import ActorPolicy
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
+from npprl.envs.reference import ramped
 from npprl.envs.rollout import Episode
 from npprl.envs.vector import HeatupVectorEnv
 from npprl.evaluation import controllers, suites
@@ -88,8 +89,9 @@ def explain_episode(
     steps: int = DEFAULT_STEPS,
     name: str = "agent",
 ) -> ExplainedEpisode:
-    """Run episode ``episode`` of ``suite`` with ``policy`` as evaluation does, and
-    attribute each of its decisions."""
+    """Run episode ``episode`` of ``suite`` with ``policy`` as evaluation does (under a
+    heat-up-rate limit with the temperature ramp of its card: the goal it is given, and
+    explained, is the ramp's), and attribute each of its decisions."""
     if not isinstance(episode, int) or not 0 <= episode < 10_000:
         raise ValueError(f"episode = {episode!r}: allowed range is [0, 9999]")
     plan = suites.episodes(suite, episode + 1, seed)
@@ -99,7 +101,11 @@ def explain_episode(
         seen.append({k: np.array(v[episode]) for k, v in obs.items()})
         return policy.predict(obs, deterministic=True)[0]
 
-    spec = controllers.ControllerSpec(name, act, policy.observe_devices, policy.observe_rate_limit)
+    ramp = policy.temperature_ramp
+    acting = ramped(act, ramp, plan.heatup_rate_limit_c_per_h) if ramp else act
+    spec = controllers.ControllerSpec(
+        name, acting, policy.observe_devices, policy.observe_rate_limit
+    )
     episodes, _ = run_suite(spec, plan, seed, record=True)
     run = episodes[episode]
     decisions = seen[: run.steps]
