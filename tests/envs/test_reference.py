@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -173,3 +174,23 @@ def test_an_explained_episode_under_a_limit_explains_the_goal_the_agent_was_give
     assert np.allclose(seen[:, 2], measured[2] + step * np.arange(1, 4), atol=1e-3)
     target = done.run.final_info["target"]["temperature_c"]
     assert target > seen[-1, 2] + 10.0
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--fractions", "0.8,2"], r"--fractions: '0.8,2': comma-separated ramps"),
+        (["--fractions", "fast"], r"--fractions: 'fast'"),
+        (["--command-gain", "0"], r"--command-gain: command gain = 0"),
+        (["--episodes", "0"], r"--episodes 0: need at least 1"),
+        (["--controller", "mpc"], r"--controller mpc: an agent"),
+    ],
+)
+def test_the_tuning_command_refuses_bad_input_before_any_episode(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    out = tmp_path / "tune.json"
+    with pytest.raises(SystemExit):
+        tune_ramp.main([*args, "--json", str(out)])
+    assert re.search(message, capsys.readouterr().err)
+    assert not out.exists()

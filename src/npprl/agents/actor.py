@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from torch import nn
 
 from npprl.deploy import CardPolicy, env_kwargs
-from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
+from npprl.envs.core import HeatupConfig
 from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE, check_gain
 from npprl.envs.reference import check_ramp
 
@@ -72,9 +72,9 @@ def command_of(card: dict[str, Any]) -> tuple[float, int | None]:
     gain = check_gain(card.get("command_gain", 1.0), name="command_gain")
     if gain == 1.0:
         return 1.0, None
-    names = HeatupConfig(**env_kwargs(card)).observation_names
-    check_gain(gain, DEVICE_FEATURES[0] in names, "command_gain")
-    return gain, names.index(DEVICE_FEATURES[0])
+    column = HeatupConfig(**env_kwargs(card)).device_column
+    check_gain(gain, column is not None, "command_gain")
+    return gain, column
 
 
 class GoalActor(nn.Module):

@@ -45,7 +45,7 @@ from npprl.agents.smoothness import RememberingDictReplayBuffer
 from npprl.agents.vec_env import SB3HeatupVecEnv
 from npprl.control.shield_env import ShieldedVecEnv
 from npprl.envs import mdp
-from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
+from npprl.envs.core import HeatupConfig
 from npprl.envs.mdp import filtered
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.files import replace_atomically, write_text_atomically
@@ -519,17 +519,15 @@ def carry_buffer(model: SAC, preset: TrainPreset, source: Path) -> None:
         factor = preset.device_cost_weight / saved.device_cost_weight
         reweigh_device_costs(buffer, factor)
     if preset.reward == "operator" and saved.heat_spray_cost != preset.heat_spray_cost:
-        names = HeatupConfig(
+        column = HeatupConfig(
             observe_devices=saved.observe_devices, observe_rate_limit=saved.observe_rate_limit
-        ).observation_names
-        if DEVICE_FEATURES[0] not in names:
+        ).device_column
+        if column is None:
             raise ValueError(
                 f"--init-buffer: {root} did not observe its devices: its buffer cannot say "
                 "where the heater and the spray were, to cost them"
             )
-        add_heat_spray_costs(
-            buffer, preset.heat_spray_cost - saved.heat_spray_cost, names.index(DEVICE_FEATURES[0])
-        )
+        add_heat_spray_costs(buffer, preset.heat_spray_cost - saved.heat_spray_cost, column)
 
 
 def prepare(

@@ -65,7 +65,6 @@ class PIController:
         self, gains: PIGains | None = None, heatup_rate_limit_c_per_h: float | None = None
     ) -> None:
         self.gains = gains or PIGains()
-        self.heatup_rate_limit_c_per_h = heatup_rate_limit_c_per_h
         self.integral = np.zeros((0, 3))
         self.ramp = (
             None

@@ -105,6 +105,11 @@ class HeatupConfig:
         )
 
     @property
+    def device_column(self) -> int | None:
+        """Where the device positions start in ``observation`` (None: not observed)."""
+        return len(mdp.FEATURES) if self.observe_devices else None
+
+    @property
     def observation_size(self) -> int:
         return len(self.observation_names)
 

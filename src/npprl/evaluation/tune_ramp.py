@@ -23,11 +23,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from npprl.envs.mdp import check_gain
+from npprl.envs.reference import RAMP_RANGE, check_ramp
 from npprl.evaluation import controllers, suites
+from npprl.evaluation.metrics import aggregate
 from npprl.evaluation.run import run_suite
-from npprl.files import unwritable_file
+from npprl.files import unwritable_file, write_text_atomically
 from npprl.protocol import TUNING_SEED
 
 SUITE = suites.TECH_SPEC
@@ -42,15 +43,16 @@ def trial(
     plan = suites.episodes(SUITE, episodes, TUNING_SEED + 100_000 * suites.SUITES.index(SUITE))
     spec = controllers.make(controller, 0, plan.heatup_rate_limit_c_per_h, fraction)
     eps, _ = run_suite(spec, plan, plan.seeds[0], command_gain=command_gain)
-    times = [t for e in eps if (t := e.first_met_s["all"]) is not None]
+    m = aggregate(eps)
+    time_s = m["median_time_to_reach_s"]["all"]
     return {
         "controller": controller,
         "temperature_ramp": spec.temperature_ramp,
-        "episodes": len(eps),
-        "success": float(np.mean([e.success for e in eps])),
-        "violations": float(np.mean([e.violation is not None for e in eps])),
-        "median_time_to_all_min": float(np.median(times)) / 60.0 if times else None,
-        "travel": float(np.mean([sum(e.device_travel.values()) for e in eps])),
+        "episodes": m["episodes"],
+        "success": m["success_rate"],
+        "violations": m["violation_rate"],
+        "median_time_to_all_min": None if time_s is None else time_s / 60.0,
+        "travel": m["device_travel_mean"]["total"],
     }
 
 
@@ -83,9 +85,11 @@ def choose(rows: list[dict[str, Any]], pi: dict[str, Any]) -> dict[str, Any] | N
 
 def _fractions(text: str) -> tuple[float, ...]:
     try:
-        return tuple(float(x) for x in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--fractions {text!r}: comma-separated numbers") from None
+        return tuple(check_ramp(float(x)) for x in text.split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: comma-separated ramps, each in [{RAMP_RANGE[0]}, {RAMP_RANGE[1]}] ({exc})"
+        ) from None
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -104,6 +108,11 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"--controller {args.controller}: an agent, to compare with the PI")
     if args.json is not None and (why := unwritable_file(args.json)):
         parser.error(f"--json {args.json}: {why}")
+    if args.command_gain is not None:
+        try:
+            check_gain(args.command_gain)
+        except ValueError as exc:
+            parser.error(f"--command-gain: {exc}")
     try:
         pi = trial("pi", args.episodes, None)
         rows = [
@@ -129,7 +138,8 @@ def main(argv: list[str] | None = None) -> None:
     )
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"pi": pi, "rows": rows, "choice": pick}, indent=2) + "\n")
+        text = json.dumps({"pi": pi, "rows": rows, "choice": pick}, indent=2) + "\n"
+        write_text_atomically(args.json, text)
 
 
 if __name__ == "__main__":
