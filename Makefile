@@ -53,20 +53,23 @@ TRAIN_ARGS ?=
 EPISODES ?= 100
 SUITES := paper-heatup table1 cooldown-a cooldown-b target-steps robustness tech-spec
 # The shipped agent is such a run's network with the command filter at SHIP_COMMAND_GAIN
-# built in and its temperature ramp at SHIP_TEMPERATURE_RAMP (python -m npprl.agents.ship
-# RUN --command-gain 0.5 --temperature-ramp F): the suites evaluate it so.
+# built in, its temperature ramp at SHIP_TEMPERATURE_RAMP and its cooling interlock
+# SHIP_COOLING_INTERLOCK (python -m npprl.agents.ship RUN --command-gain 0.5
+# --temperature-ramp F --cooling-interlock): the suites evaluate it so.
 SHIP_COMMAND_GAIN ?= 0.5
 SHIP_TEMPERATURE_RAMP ?= 0.85
+SHIP_COOLING_INTERLOCK ?= on
 train: venv
 	$(PY) -m npprl.cli train --preset fast --seed 0 --out $(RUN) --overwrite $(TRAIN_ARGS)
 	$(MAKE) evaluate CONTROLLER=$(RUN) EVAL_OUT=$(RUN)/evaluation COMMAND_GAIN=$(SHIP_COMMAND_GAIN) \
-	    TEMPERATURE_RAMP=$(SHIP_TEMPERATURE_RAMP)
+	    TEMPERATURE_RAMP=$(SHIP_TEMPERATURE_RAMP) COOLING_INTERLOCK=$(SHIP_COOLING_INTERLOCK)
 	$(PY) -m npprl.cli report $(RUN)
 
 CONTROLLER ?= pretrained
 EVAL_OUT ?= runs/evaluation-$(notdir $(CONTROLLER))
 # empty: the controller as it is; a gain: npprl evaluate --command-gain; a ramp:
-# npprl evaluate --temperature-ramp (only the rate-limited suite, tech-spec, changes)
+# npprl evaluate --temperature-ramp (only the rate-limited suite, tech-spec, changes);
+# COOLING_INTERLOCK=on/off: npprl evaluate --cooling-interlock / --no-cooling-interlock
 COMMAND_GAIN ?=
 TEMPERATURE_RAMP ?=
 evaluate: venv
@@ -74,7 +77,9 @@ evaluate: venv
 	  $(PY) -m npprl.cli evaluate --controller $(CONTROLLER) --suite $$suite \
 	    --episodes $(EPISODES) --json $(EVAL_OUT)/$$suite.json \
 	    $(if $(COMMAND_GAIN),--command-gain $(COMMAND_GAIN)) \
-	    $(if $(TEMPERATURE_RAMP),--temperature-ramp $(TEMPERATURE_RAMP)) || exit 1; \
+	    $(if $(TEMPERATURE_RAMP),--temperature-ramp $(TEMPERATURE_RAMP)) \
+	    $(if $(filter on,$(COOLING_INTERLOCK)),--cooling-interlock) \
+	    $(if $(filter off,$(COOLING_INTERLOCK)),--no-cooling-interlock) || exit 1; \
 	done
 
 # Ten seeds per HER mode on Ray (this machine, or RAY_ADDRESS=HOST:PORT), then the rliable

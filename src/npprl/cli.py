@@ -394,6 +394,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             shield=args.shield,
             command_gain=args.command_gain,
             temperature_ramp=args.temperature_ramp,
+            cooling_interlock=args.cooling_interlock,
         )
     except (CliError, FileNotFoundError, ValueError) as exc:
         print(f"npprl evaluate: {exc}", file=sys.stderr)
@@ -691,6 +692,14 @@ def main(argv: list[str] | None = None) -> int:
         help="under the suite's heat-up-rate limit, give an agent (or the PI) a temperature "
         "goal that ramps at F (0.1-1) of the limit (npprl.envs.reference), in place of "
         "its own; 0: an agent's own ramp off",
+    )
+    e.add_argument(
+        "--cooling-interlock",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="an agent's heater-spray interlock while cooling on (or off), in place of its "
+        "card's: while its temperature goal is more than 3 °C below the measured temperature, "
+        "heater and spray setpoints both lowered by the lesser of them (npprl.agents.actor)",
     )
     e.set_defaults(func=_evaluate)
     x = sub.add_parser(

@@ -46,6 +46,15 @@ def make_env(card: dict[str, Any], **overrides: Any) -> gym.Env[Any, Any]:
     return gym.make(ENV_ID, **{**env_kwargs(card), **overrides})
 
 
+def interlock_of(card: dict[str, Any]) -> bool:
+    """Whether an actor card asks for the cooling interlock (``cooling_interlock``; cards
+    before npprl 0.7 have none: False); anything but true or false is a ValueError."""
+    value = card.get("cooling_interlock", False)
+    if not isinstance(value, bool):
+        raise ValueError(f"cooling_interlock = {value!r}: must be true or false")
+    return value
+
+
 class CardPolicy:
     """What every npprl actor (torch or ONNX) knows of itself: its card, and so the
     environment it needs and the observation size it takes."""
@@ -67,6 +76,13 @@ class CardPolicy:
         none), which ``npprl evaluate`` applies under a limit (``npprl.envs.reference``)."""
         value = self.card.get("temperature_ramp")
         return None if value is None else check_ramp(value)
+
+    @property
+    def cooling_interlock(self) -> bool:
+        """Whether the actor acts through its heater-spray interlock while cooling (its
+        card's ``cooling_interlock``; in the network's PyTorch module and ONNX graph alike,
+        so ``predict`` applies it)."""
+        return interlock_of(self.card)
 
     def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
         """The environment this actor was trained for (``make_env`` of its card)."""

@@ -23,6 +23,7 @@ def _finished_run(root: Path, values: bool = False) -> Path:
     card = json.loads((pretrained_dir() / "actor.json").read_text())
     card.pop("command_gain", None)  # the run's own actor: the filter is added when shipped
     card.pop("temperature_ramp", None)  # and so is the ramp
+    card.pop("cooling_interlock", None)  # and the interlock
     (run / "actor" / "actor.json").write_text(json.dumps({**card, "command": command}))
     source = pretrained_card()
     config = {k: source["versions"][k] for k in ("npprl", "stable_baselines3", "torch", "python")}
@@ -175,3 +176,25 @@ def test_a_temperature_ramp_can_be_shipped_with_the_actor(
     assert ActorPolicy.load(plain).temperature_ramp is None
     assert (target / "actor.pt").read_bytes() == (plain / "actor.pt").read_bytes()
     assert load_onnx(target / "actor.onnx").temperature_ramp == 0.85
+
+
+def test_a_cooling_interlock_can_be_shipped_with_the_actor(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--cooling-interlock``: the card, the actor and its ONNX graph carry it; the network
+    is the run's."""
+    from npprl.agents.actor import ActorPolicy
+
+    run = _finished_run(tmp_path)
+    monkeypatch.setattr(ship_module, "PACKAGE_DIR", tmp_path / "package")
+    plain = ship_module.ship(run, "plain", base=tmp_path, command_gain=0.5)
+    target = ship_module.ship(
+        run, "locked", base=tmp_path, command_gain=0.5, cooling_interlock=True
+    )
+    assert json.loads((target / "card.json").read_text())["cooling_interlock_added_at_ship"]
+    assert "cooling_interlock_added_at_ship" not in json.loads((plain / "card.json").read_text())
+    assert ActorPolicy.load(target).actor.cooling_interlock
+    assert not ActorPolicy.load(plain).actor.cooling_interlock
+    assert (target / "actor.pt").read_bytes() == (plain / "actor.pt").read_bytes()
+    assert load_onnx(target / "actor.onnx").cooling_interlock
+    assert not load_onnx(plain / "actor.onnx").cooling_interlock

@@ -23,7 +23,9 @@ def _spy_run(monkeypatch: pytest.MonkeyPatch, suite: str) -> tuple[np.ndarray, n
     monkeypatch.setattr(
         controllers,
         "make",
-        lambda spec, seed=0, limit=None, ramp=None: controllers.ControllerSpec("spy", spy, False),
+        lambda spec, seed=0, limit=None, ramp=None, interlock=None: controllers.ControllerSpec(
+            "spy", spy, False
+        ),
     )
     real = run.run_episodes
 

@@ -118,3 +118,13 @@ def test_the_reports_filter_note_names_the_gains_and_escapes_what_a_file_holds()
     assert "at gain 0.5 (" in note
     crafted = _filter_note([{"command_gain": "<script>alert(1)</script>"}, {"command_gain": [1]}])
     assert "<script>" not in crafted and "&lt;script&gt;" in crafted
+    shipped = _filter_note(
+        [
+            {"suite": "tech-spec", "command_gain": 0.5, "temperature_ramp": 0.85},
+            {"suite": "cooldown-a", "command_gain": 0.5, "cooling_interlock": True},
+            {"suite": "<b>x</b>", "cooling_interlock": "yes"},  # not true: not named
+        ]
+    )
+    assert "ramped at 0.85 of the limit" in shipped
+    assert "interlock while cooling (<code>--cooling-interlock</code>) on cooldown-a." in shipped
+    assert "<b>" not in shipped and "x</b>" not in shipped

@@ -14,9 +14,9 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
-from npprl.deploy import CardPolicy, env_kwargs
+from npprl.deploy import CardPolicy, env_kwargs, interlock_of
 from npprl.envs.core import HeatupConfig
-from npprl.envs.mdp import GOAL_HALF_RANGE, TOLERANCE, check_gain
+from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY, TOLERANCE, check_gain
 from npprl.envs.reference import check_ramp
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
@@ -77,10 +77,18 @@ def command_of(card: dict[str, Any]) -> tuple[float, int | None]:
     return gain, column
 
 
+COOLING_BAND_C = float(TOLERANCE[2])
+"""How far [°C] the temperature goal must be below the measured temperature for the cooling
+interlock to act: the temperature objective's band."""
+
+
 class GoalActor(nn.Module):
     """The SAC actor's deterministic path: deviation features -> MLP -> tanh(mean), then the
-    agent's command filter (``command_gain`` < 1: each device moves that fraction of the way
-    from the position it observes towards tanh(mean); npprl.envs.mdp.filtered)."""
+    cooling interlock (``cooling_interlock``: while the temperature goal is more than
+    COOLING_BAND_C below the measured temperature, the heater's and the spray's setpoints
+    are both lowered by the lesser of the two, which only heats what the spray cools), then
+    the agent's command filter (``command_gain`` < 1: each device moves that fraction of the
+    way from the position it observes towards the action; npprl.envs.mdp.filtered)."""
 
     def __init__(
         self,
@@ -89,6 +97,7 @@ class GoalActor(nn.Module):
         action_dim: int = 5,
         command_gain: float = 1.0,
         device_column: int | None = None,
+        cooling_interlock: bool = False,
     ) -> None:
         super().__init__()
         self.latent, width = goal_mlp(observation_dim, hidden)
@@ -100,6 +109,23 @@ class GoalActor(nn.Module):
             raise ValueError(f"command_gain = {command_gain} needs the device positions' column")
         self.command_gain = float(command_gain)
         self.device_column = device_column
+        self.cooling_interlock = bool(cooling_interlock)
+        self.heat_spray: th.Tensor
+        mask = th.zeros(action_dim)
+        mask[[HEATER, SPRAY]] = 1.0
+        self.register_buffer("heat_spray", mask, persistent=False)
+
+    def interlock(self, action: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
+        """``action`` (n, 5) with the cooling interlock: where the temperature goal is below
+        the measured temperature by more than COOLING_BAND_C, heater and spray setpoints
+        ((a + 1) / 2) both lowered by the lesser of them; elsewhere unchanged."""
+        if not self.cooling_interlock:
+            return action
+        a = th.clamp(action, -1.0, 1.0)
+        gap_c = (desired[:, 2:3] - achieved[:, 2:3]) * float(GOAL_HALF_RANGE[2])
+        cooling = (gap_c < -COOLING_BAND_C).to(a.dtype)
+        overlap = (th.minimum(a[:, HEATER : HEATER + 1], a[:, SPRAY : SPRAY + 1]) + 1.0) / 2.0
+        return a - 2.0 * overlap * cooling * self.heat_spray
 
     def command(self, action: th.Tensor, obs: th.Tensor) -> th.Tensor:
         """``action`` (n, 5) after the command filter, from the positions in ``obs``."""
@@ -117,11 +143,11 @@ class GoalActor(nn.Module):
         noise: th.Tensor | None = None,
     ) -> th.Tensor:
         """The action the agent takes: tanh(mean), or tanh(mean + noise x std) with
-        ``noise``, through the command filter."""
+        ``noise``, through the cooling interlock and the command filter."""
         mean, log_std = self(obs, achieved, desired)
         if noise is not None:
             mean = mean + noise * log_std.exp()
-        return self.command(th.tanh(mean), obs)
+        return self.command(self.interlock(th.tanh(mean), achieved, desired), obs)
 
     def features(self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
         return goal_features(obs, achieved, desired, self.scale)
@@ -211,13 +237,14 @@ class ActorPolicy(CardPolicy):
             observation_dim, hidden = check_architecture(card["observation_dim"], card["hidden"])
             env_kwargs(card)
             command = command_of(card)
+            interlock = interlock_of(card)
             if card.get("temperature_ramp") is not None:
                 check_ramp(card["temperature_ramp"])
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
                 f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"
             ) from None
-        actor = GoalActor(observation_dim, hidden, 5, *command)
+        actor = GoalActor(observation_dim, hidden, 5, *command, cooling_interlock=interlock)
         load_state(
             actor, directory / "actor.pt", "the weights of the actor that actor.json describes"
         )
@@ -229,6 +256,6 @@ class ActorPolicy(CardPolicy):
         sb3_actor = model.policy.actor
         hidden = [m.out_features for m in sb3_actor.latent_pi if isinstance(m, nn.Linear)]
         obs_dim = sb3_actor.features_extractor.features_dim - 9
-        actor = GoalActor(obs_dim, hidden, 5, *command_of(card))
+        actor = GoalActor(obs_dim, hidden, 5, *command_of(card), interlock_of(card))
         actor.load_sb3(model.policy.state_dict())
         return cls(actor, {**card, "observation_dim": obs_dim, "hidden": hidden})

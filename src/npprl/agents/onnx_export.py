@@ -8,7 +8,8 @@ about it depends on a torch exporter's version): the goal-deviation features of
 ``npprl.agents.actor.goal_features``, the MLP (Gemm + Relu), and ``tanh`` of the mean, the
 action ``predict(obs, deterministic=True)`` gives. Inputs ``observation`` (N, d),
 ``achieved_goal`` (N, 3) and ``desired_goal`` (N, 3), float32, any batch size N; output
-``action`` (N, 5) in [-1, 1] (after the agent's command filter, for an actor that has one).
+``action`` (N, 5) in [-1, 1] (after the agent's cooling interlock and command filter, for an
+actor that has them).
 The actor's card (``actor.json``) rides along as metadata (``npprl.card``), so the file alone
 says which environment it needs; ``npprl.deploy`` runs it with onnxruntime. Needs the
 ``onnx`` extra (``pip install -e ".[onnx]"``).
@@ -23,8 +24,9 @@ from typing import Any
 import numpy as np
 from torch import nn
 
-from npprl.agents.actor import DEVIATION_CLIP, EXTRA_FEATURES, ActorPolicy
+from npprl.agents.actor import COOLING_BAND_C, DEVIATION_CLIP, EXTRA_FEATURES, ActorPolicy
 from npprl.deploy import CARD_KEY, INPUTS, env_kwargs
+from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY
 
 OPSET = 17
 OUTPUT = "action"
@@ -78,27 +80,70 @@ def to_onnx(policy: ActorPolicy) -> Any:
             nodes.append(helper.make_node("Relu", [out], [f"x{j + 1}"]))
             x = f"x{j + 1}"
     gain = actor.command_gain
-    if actor.device_column is None or gain >= 1.0:
+    filtering = actor.device_column is not None and gain < 1.0
+    if not filtering and not actor.cooling_interlock:
         nodes.append(helper.make_node("Tanh", ["mean"], [OUTPUT]))
-    else:  # the agent's command filter, as GoalActor.command
+    else:
+        nodes.append(helper.make_node("Tanh", ["mean"], ["asked"]))
+        asked = "asked"
+        inits += [
+            numpy_helper.from_array(np.array(1.0, f32), "one"),
+            numpy_helper.from_array(np.array(-1.0, f32), "minus_one"),
+            numpy_helper.from_array(np.array([1], np.int64), "column_axis"),
+        ]
+    if actor.cooling_interlock:  # as GoalActor.interlock
+        inits += [
+            numpy_helper.from_array(np.array([2], np.int64), "temperature_start"),
+            numpy_helper.from_array(np.array([3], np.int64), "temperature_end"),
+            numpy_helper.from_array(np.array([HEATER], np.int64), "heater_start"),
+            numpy_helper.from_array(np.array([HEATER + 1], np.int64), "heater_end"),
+            numpy_helper.from_array(np.array([SPRAY], np.int64), "spray_start"),
+            numpy_helper.from_array(np.array([SPRAY + 1], np.int64), "spray_end"),
+            numpy_helper.from_array(np.array(GOAL_HALF_RANGE[2], f32), "temperature_half_range"),
+            numpy_helper.from_array(np.array(-COOLING_BAND_C, f32), "minus_cooling_band"),
+            numpy_helper.from_array(actor.heat_spray.numpy().astype(f32), "heat_spray"),
+        ]
+        nodes += [
+            helper.make_node("Clip", [asked, "minus_one", "one"], ["asked_in_range"]),
+            helper.make_node(
+                "Slice", ["gap", "temperature_start", "temperature_end", "column_axis"], ["gap_t"]
+            ),
+            helper.make_node("Mul", ["gap_t", "temperature_half_range"], ["gap_c"]),
+            helper.make_node("Less", ["gap_c", "minus_cooling_band"], ["cooling_bool"]),
+            helper.make_node("Cast", ["cooling_bool"], ["cooling"], to=TensorProto.FLOAT),
+            helper.make_node(
+                "Slice", ["asked_in_range", "heater_start", "heater_end", "column_axis"], ["a_h"]
+            ),
+            helper.make_node(
+                "Slice", ["asked_in_range", "spray_start", "spray_end", "column_axis"], ["a_s"]
+            ),
+            helper.make_node("Min", ["a_h", "a_s"], ["a_overlap"]),
+            helper.make_node("Add", ["a_overlap", "one"], ["twice_overlap"]),
+            helper.make_node("Mul", ["twice_overlap", "cooling"], ["cut"]),
+            helper.make_node("Mul", ["cut", "heat_spray"], ["cut_devices"]),
+            helper.make_node(
+                "Sub",
+                ["asked_in_range", "cut_devices"],
+                ["interlocked" if filtering else OUTPUT],
+            ),
+        ]
+        asked = "interlocked"
+    if filtering:  # the agent's command filter, as GoalActor.command
         c = actor.device_column
+        assert c is not None
         inits += [
             numpy_helper.from_array(np.array([c], np.int64), "device_start"),
             numpy_helper.from_array(np.array([c + 5], np.int64), "device_end"),
-            numpy_helper.from_array(np.array([1], np.int64), "column_axis"),
             numpy_helper.from_array(np.array(2.0, f32), "two"),
-            numpy_helper.from_array(np.array(1.0, f32), "one"),
-            numpy_helper.from_array(np.array(-1.0, f32), "minus_one"),
             numpy_helper.from_array(np.array(gain, f32), "command_gain"),
         ]
         nodes += [
-            helper.make_node("Tanh", ["mean"], ["asked"]),
             helper.make_node(
                 "Slice", ["observation", "device_start", "device_end", "column_axis"], ["pos"]
             ),
             helper.make_node("Mul", ["pos", "two"], ["pos2"]),
             helper.make_node("Sub", ["pos2", "one"], ["here"]),
-            helper.make_node("Clip", ["asked", "minus_one", "one"], ["asked_clipped"]),
+            helper.make_node("Clip", [asked, "minus_one", "one"], ["asked_clipped"]),
             helper.make_node("Sub", ["asked_clipped", "here"], ["step_asked"]),
             helper.make_node("Mul", ["step_asked", "command_gain"], ["step_taken"]),
             helper.make_node("Add", ["here", "step_taken"], [OUTPUT]),
@@ -114,7 +159,8 @@ def to_onnx(policy: ActorPolicy) -> Any:
         opset_imports=[helper.make_opsetid("", OPSET)],
         producer_name="npprl",
         doc_string="npprl actor: deterministic action tanh(mean) of a SAC+HER policy"
-        + ("" if actor.command_gain >= 1.0 else f", through its command filter (gain {gain})"),
+        + (", through its cooling interlock" if actor.cooling_interlock else "")
+        + ("" if not filtering else f", through its command filter (gain {gain})"),
     )
     model.ir_version = 8  # readable by onnxruntime >= 1.10
     helper.set_model_props(model, {CARD_KEY: json.dumps(policy.card, sort_keys=True)})

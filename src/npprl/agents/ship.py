@@ -1,7 +1,7 @@
 """Ship a trained run's actor as the package's pretrained agent.
 
     python -m npprl.agents.ship runs/fast-seed0 [--name fast] [--command-gain 0.5]
-        [--temperature-ramp 0.85]
+        [--temperature-ramp 0.85] [--cooling-interlock]
 
 Copies RUN/actor/{actor.pt, actor.json} into ``npprl/agents/pretrained/NAME/``, exports
 ``actor.onnx`` from them (``npprl export``: the agent without PyTorch) and writes
@@ -23,6 +23,12 @@ alone.
 limit, ``npprl evaluate`` gives the agent a temperature goal that ramps at F of the limit
 (choose F with ``python -m npprl.evaluation.tune_ramp``, on the tuning seeds). It is not in
 the network nor the ONNX graph: it needs the limit, which the observation does not carry.
+
+``--cooling-interlock`` ships the actor with its heater-spray interlock while cooling on
+(``actor.json``'s ``cooling_interlock``, ``npprl.agents.actor.GoalActor.interlock``): while
+the temperature goal is more than 3 °C below the measured temperature, the heater's and the
+spray's setpoints the network asks for are both lowered by the lesser of the two, before the
+command filter; in PyTorch and in the ONNX graph alike.
 """
 
 from __future__ import annotations
@@ -61,10 +67,12 @@ def ship(
     base: Path | None = None,
     command_gain: float | None = None,
     temperature_ramp: float | None = None,
+    cooling_interlock: bool = False,
 ) -> Path:
     """Copy ``run``'s actor into the package as ``name``; paths relative to ``base`` (cwd);
     with ``command_gain``, the command filter built into the shipped actor, with
-    ``temperature_ramp``, its temperature reference (module doc)."""
+    ``temperature_ramp``, its temperature reference, with ``cooling_interlock``, its
+    heater-spray interlock while cooling (module doc)."""
     base = Path.cwd() if base is None else base
     actor = run / "actor"
     for required in (
@@ -87,6 +95,8 @@ def ship(
         command_of(actor_card)  # the gain's range, and the device positions it needs
     if temperature_ramp is not None:
         actor_card["temperature_ramp"] = check_ramp(temperature_ramp)
+    if cooling_interlock:
+        actor_card["cooling_interlock"] = True
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")
@@ -127,6 +137,7 @@ def ship(
         **(
             {} if temperature_ramp is None else {"temperature_ramp_added_at_ship": temperature_ramp}
         ),
+        **({"cooling_interlock_added_at_ship": True} if cooling_interlock else {}),
     }
     (target / "card.json").write_text(json.dumps(card, indent=2) + "\n")
     return target
@@ -150,6 +161,11 @@ def main(argv: list[str] | None = None) -> None:
         help="ship a temperature reference that ramps at F (0.1-1) of a heat-up-rate limit "
         "(npprl.envs.reference; choose F with python -m npprl.evaluation.tune_ramp)",
     )
+    parser.add_argument(
+        "--cooling-interlock",
+        action="store_true",
+        help="ship the heater-spray interlock while cooling on (npprl.agents.actor)",
+    )
     args = parser.parse_args(argv)
     try:
         target = ship(
@@ -157,6 +173,7 @@ def main(argv: list[str] | None = None) -> None:
             args.name,
             command_gain=args.command_gain,
             temperature_ramp=args.temperature_ramp,
+            cooling_interlock=args.cooling_interlock,
         )
     except (FileNotFoundError, ValueError) as exc:
         parser.error(str(exc))

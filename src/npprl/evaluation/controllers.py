@@ -31,6 +31,8 @@ class ControllerSpec:
     temperature_ramp: float | None = None
     """The ramp of its temperature goal, as a fraction of the heat-up-rate limit the
     episodes run under (None: no limit, or no ramp)."""
+    cooling_interlock: bool = False
+    """Whether an agent's cooling interlock is on (``npprl.agents.actor.GoalActor``)."""
 
 
 def _actor(
@@ -38,19 +40,28 @@ def _actor(
     name: str,
     heatup_rate_limit_c_per_h: float | None = None,
     temperature_ramp: float | None = None,
+    cooling_interlock: bool | None = None,
 ) -> ControllerSpec:
+    if cooling_interlock is not None:  # this policy was loaded for this spec alone
+        policy.actor.cooling_interlock = cooling_interlock
+        policy.card["cooling_interlock"] = cooling_interlock
+    interlock = policy.actor.cooling_interlock
+
     def act(obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
         return policy.predict(obs, deterministic=True)[0]
 
     fraction = policy.temperature_ramp if temperature_ramp is None else temperature_ramp
     if not fraction or heatup_rate_limit_c_per_h is None:
-        return ControllerSpec(name, act, policy.observe_devices, policy.observe_rate_limit)
+        return ControllerSpec(
+            name, act, policy.observe_devices, policy.observe_rate_limit, None, interlock
+        )
     return ControllerSpec(
         name,
         ramped(act, fraction, heatup_rate_limit_c_per_h),
         policy.observe_devices,
         policy.observe_rate_limit,
         fraction,
+        interlock,
     )
 
 
@@ -59,6 +70,7 @@ def make(
     seed: int = 0,
     heatup_rate_limit_c_per_h: float | None = None,
     temperature_ramp: float | None = None,
+    cooling_interlock: bool | None = None,
 ) -> ControllerSpec:
     """'pretrained' (or 'pretrained:NAME' for another shipped agent), 'pi', 'mpc' (it plans
     on the plant: ``run_episodes`` binds it to the batch), 'random', 'hold', or a path: a
@@ -70,16 +82,26 @@ def make(
     ``temperature_ramp``, whose temperature goal ramps so (``npprl.envs.reference``; the
     MPC reads the limit from the batch it is bound to).
     ``temperature_ramp``: the ramp rate as a fraction of the limit for an agent or the PI,
-    in place of the card's or the PI's own (0: no ramp for an agent); None: theirs."""
+    in place of the card's or the PI's own (0: no ramp for an agent); None: theirs.
+    ``cooling_interlock``: an agent's heater-spray interlock while cooling on or off, in
+    place of its card's (``npprl.agents.actor.GoalActor``); None: its card's."""
     if temperature_ramp is not None and temperature_ramp != 0.0:
         check_ramp(temperature_ramp)
     if spec in ("mpc", "random", "hold") and temperature_ramp is not None:
         raise ValueError(
             f"temperature ramp = {temperature_ramp}: for an agent or the PI, not {spec!r}"
         )
+    if spec in ("pi", "mpc", "random", "hold") and cooling_interlock is not None:
+        raise ValueError(f"cooling interlock = {cooling_interlock}: for an agent, not {spec!r}")
     if spec == "pretrained" or spec.startswith("pretrained:"):
         name = spec.partition(":")[2] or PRETRAINED
-        return _actor(load_pretrained(name), spec, heatup_rate_limit_c_per_h, temperature_ramp)
+        return _actor(
+            load_pretrained(name),
+            spec,
+            heatup_rate_limit_c_per_h,
+            temperature_ramp,
+            cooling_interlock,
+        )
     if spec == "pi":
         if temperature_ramp == 0.0:
             raise ValueError("temperature ramp = 0: the PI always ramps under a limit")
@@ -120,7 +142,7 @@ def make(
             f"controller {spec!r}: use one of {list(NAMES)}, a folder with "
             "actor.json and actor.pt (a run folder of npprl train) or RUN/checkpoints/NAME.pt"
         ) from None
-    return _actor(policy, spec, heatup_rate_limit_c_per_h, temperature_ramp)
+    return _actor(policy, spec, heatup_rate_limit_c_per_h, temperature_ramp, cooling_interlock)
 
 
 def actor_dir(path: Path) -> Path:

@@ -36,6 +36,7 @@ GROUP_COLORS = {
     "temperature": "tab:red",
     "limits": "tab:purple",
     "devices": "tab:gray",
+    "interlock": "tab:green",
 }
 
 

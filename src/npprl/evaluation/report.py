@@ -41,17 +41,34 @@ def _fmt(value: Any) -> str:
 
 
 def _filter_note(evaluations: Iterable[dict[str, Any]]) -> str:
-    """A line saying which command-filter gains the suites were evaluated with (``npprl
-    evaluate --command-gain``), escaped as the file gave them; '' for none."""
+    """A line saying which command-filter gains, temperature ramps and cooling interlock
+    the suites were evaluated with (``npprl evaluate --command-gain``, ``--temperature-ramp``,
+    ``--cooling-interlock``), escaped as the file gave them; '' for none."""
+    evaluations = list(evaluations)
     gains = sorted({_fmt(e["command_gain"]) for e in evaluations if "command_gain" in e})
-    if not gains:
-        return ""
-    return (
-        f"<p>Evaluated with the command filter at gain {html.escape(', '.join(gains))} "
-        "(<code>npprl evaluate --command-gain</code>: the agent as <code>python -m "
-        "npprl.agents.ship RUN --command-gain G</code> ships it); the test above is of the "
-        "network alone.</p>"
+    ramps = sorted({_fmt(e["temperature_ramp"]) for e in evaluations if "temperature_ramp" in e})
+    locked = sorted(
+        {str(e.get("suite")) for e in evaluations if e.get("cooling_interlock") is True}
     )
+    notes = []
+    if gains:
+        notes.append(
+            f"Evaluated with the command filter at gain {html.escape(', '.join(gains))} "
+            "(<code>npprl evaluate --command-gain</code>: the agent as <code>python -m "
+            "npprl.agents.ship RUN --command-gain G</code> ships it); the test above is of the "
+            "network alone."
+        )
+    if ramps:
+        notes.append(
+            f"Under the heat-up-rate limit, the temperature goal ramped at "
+            f"{html.escape(', '.join(ramps))} of the limit (<code>--temperature-ramp</code>)."
+        )
+    if locked:
+        notes.append(
+            "With the heater-spray interlock while cooling (<code>--cooling-interlock</code>) "
+            f"on {html.escape(', '.join(locked))}."
+        )
+    return "".join(f"<p>{n}</p>" for n in notes)
 
 
 EXPLAINED = (("paper-heatup", 0), ("cooldown-a", 0))

@@ -32,6 +32,7 @@ def evaluate(
     shield: bool = False,
     command_gain: float | None = None,
     temperature_ramp: float | None = None,
+    cooling_interlock: bool | None = None,
 ) -> dict[str, Any]:
     """Run ``n`` episodes of ``suite`` with ``controller``; the evaluation JSON. With
     ``shield``, every action passes through ``npprl.control.shield`` (which sees the true
@@ -44,7 +45,9 @@ def evaluate(
     guard = shield_for(plan.heatup_rate_limit_c_per_h) if shield else None
     t0 = time.perf_counter()
     eps, spec = run_suite(
-        controllers.make(controller, seed, plan.heatup_rate_limit_c_per_h, temperature_ramp),
+        controllers.make(
+            controller, seed, plan.heatup_rate_limit_c_per_h, temperature_ramp, cooling_interlock
+        ),
         plan,
         seed,
         guard,
@@ -64,6 +67,7 @@ def evaluate(
         "heatup_rate_limit_c_per_h": plan.heatup_rate_limit_c_per_h,
         **({} if command_gain is None else {"command_gain": command_gain}),
         **({} if spec.temperature_ramp is None else {"temperature_ramp": spec.temperature_ramp}),
+        **({"cooling_interlock": True} if spec.cooling_interlock else {}),
         "metrics": aggregate(eps),
         **({} if guard is None else {"shield": {**guard.stats(), "wall_s": wall_s}}),
         "episodes": [_episode(e) for e in eps],
@@ -171,7 +175,8 @@ def table(result: dict[str, Any]) -> str:
             f", temperature ramp {result['temperature_ramp']}"
             if "temperature_ramp" in result
             else ""
-        ),
+        )
+        + (", cooling interlock" if result.get("cooling_interlock") else ""),
         f"  success            {m['success_rate']:.1%}  (95% CI {lo:.1%}–{hi:.1%})",
         f"  violations         {m['violation_rate']:.1%}" + (f"  ({v})" if v else ""),
         "  objectives met     "

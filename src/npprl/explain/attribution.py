@@ -14,6 +14,12 @@ closed) and no heat-up-rate limit. Each device's attributions then sum to its ac
 [−1, 1]) less its action in that state: the completeness that ``Attribution.completeness``
 reports (integrated gradients' convergence delta, Gauss–Legendre quadrature).
 
+An actor with the cooling interlock (``GoalActor.interlock``) is a network and a rule that
+switches at a temperature gap: integrated gradients cannot see a switch, so they are taken
+with the interlock off, and what the interlock changes in each action (the action less the
+same action without it) is one more input, ``cooling_interlock`` (its own group). The
+baseline state is not cooling, so completeness still holds.
+
 >>> from npprl.agents import load_pretrained
 >>> from npprl.explain import attribute
 >>> agent = load_pretrained()
@@ -33,7 +39,7 @@ import torch as th
 from numpy.typing import NDArray
 
 from npprl.agents.actor import ActorPolicy
-from npprl.deploy import env_kwargs
+from npprl.deploy import env_kwargs, interlock_of
 from npprl.envs import mdp
 from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
 from npprl.plant import DEFAULT_DEVICES, DEVICES
@@ -47,6 +53,7 @@ GROUPS = {
     "limits": ("pt_lower_margin", "pt_upper_margin", "level_lower_margin",
                "level_upper_margin", mdp.RATE_MARGIN_FEATURE),
     "devices": DEVICE_FEATURES,
+    "interlock": ("cooling_interlock",),
 }  # fmt: skip
 """Inputs by what they are about (the console's and the plots' grouping). The PT margins are
 functions of P and T together, so they are a group of their own: put with pressure, they
@@ -64,8 +71,10 @@ def observation_names(card: dict[str, Any]) -> tuple[str, ...]:
 
 
 def input_names(card: dict[str, Any]) -> tuple[str, ...]:
-    """The attributed inputs: the observation features, current P/V/T, deviations."""
-    return (*observation_names(card), *CURRENT, *DEVIATIONS)
+    """The attributed inputs: the observation features, current P/V/T, deviations, and the
+    cooling interlock for an actor that has one."""
+    interlock = ("cooling_interlock",) if interlock_of(card) else ()
+    return (*observation_names(card), *CURRENT, *DEVIATIONS, *interlock)
 
 
 def baseline(card: dict[str, Any]) -> dict[str, NDArray[np.float32]]:
@@ -136,6 +145,8 @@ def attribute(
         np.asarray(observation["observation"]).shape[-1], len(observation_names(policy.card))
     )
     actor = copy.deepcopy(policy.actor).double()  # in float64: the agent's own is untouched
+    interlock = actor.cooling_interlock
+    actor.cooling_interlock = False  # the gradients' part; the interlock's share is added
 
     def action(obs: th.Tensor, achieved: th.Tensor, deviation: th.Tensor) -> th.Tensor:
         return actor.action(obs, achieved, achieved + deviation)
@@ -152,7 +163,13 @@ def attribute(
         )
         values[:, j] = th.cat([p.detach() for p in parts], dim=1).numpy()
         delta[:, j] = conv.detach().abs().numpy()
+    names = input_names({**policy.card, "cooling_interlock": interlock})
     with th.no_grad():
         acts = action(*inputs).numpy()
         base_acts = action(*(t[:1] for t in base)).numpy()[0]
-    return Attribution(input_names(policy.card), values, acts, base_acts, delta)
+        if interlock:
+            actor.cooling_interlock = True
+            smooth, acts = acts, action(*inputs).numpy()  # (the baseline does not cool)
+            values = np.concatenate([values, (acts - smooth)[:, :, None]], axis=2)
+            delta = np.abs(values.sum(axis=2) - (acts - base_acts))
+    return Attribution(names, values, acts, base_acts, delta)

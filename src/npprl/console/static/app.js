@@ -125,7 +125,7 @@ function apply(state, incremental) {
 // ------------------------------------------------------------------ why the agent acts
 // One GET /api/explanation per new 60-s decision (or target, mode, reset) in agent mode,
 // never two at once: the page asks again only if a new decision came meanwhile.
-const GROUP_LABELS = { pressure: "P", level: "V", temperature: "T", devices: "devices" };
+const GROUP_LABELS = { pressure: "P", level: "V", temperature: "T", devices: "devices", interlock: "cooling interlock" };
 let whyKey = null, whyBusy = false, whyAgain = false;
 
 // values are null where the plant left its model
