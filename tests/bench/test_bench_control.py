@@ -18,5 +18,6 @@ def test_benchmark_prints_the_three_tables(capsys: pytest.CaptureFixture[str]) -
     assert mpc[0] == "2" and float(mpc[1].replace(",", "")) > 0
     head = next(line for line in out if line.startswith("## the shipped agent"))
     agent = out[out.index(head) + 2].split()
-    assert agent[0] == "2" and agent[2] == "us" and agent[-1].endswith("x")
+    assert agent[:2] == ["2", "on"] and agent[3] == "us" and agent[-1].endswith("x")
     assert float(agent[-1].rstrip("x").replace(",", "")) > 1.0  # the MPC costs more
+    assert out[out.index(head) + 3].split()[:2] == ["2", "off"]  # and without the interlock

@@ -64,13 +64,18 @@ def mpc_cost(batch: int, suite: str, seed: int, max_steps: int = EPISODE_STEPS) 
     }
 
 
-def agent_cost(batch: int, suite: str, seed: int) -> dict[str, float]:
+def agent_cost(
+    batch: int, suite: str, seed: int, interlock: bool | None = None
+) -> dict[str, float]:
     """CPU seconds per decision of the shipped agent's policy alone (the network, not the
     plant), on the observations of ``batch`` of its own episodes of ``suite``: one decision
-    at a time (as the console) and the whole batch at once (as the evaluation)."""
+    at a time (as the console) and the whole batch at once (as the evaluation).
+    ``interlock``: its cooling interlock on or off (None: as shipped)."""
     from npprl.agents import load_pretrained
 
     agent = load_pretrained()
+    if interlock is not None:
+        agent.actor.cooling_interlock = interlock
     plan = suites.episodes(suite, batch, seed)
     seen: list[dict[str, np.ndarray]] = []
 
@@ -136,14 +141,18 @@ def main(argv: list[str] | None = None) -> None:
             f"{r['cpu_s_per_episode']:>14.1f} {r['success']:>8.0%}"
         )
     print(f"## the shipped agent's policy on {args.suite}: CPU per decision, network only")
-    print(f"{'episodes':>9} {'one at a time':>14} {'batched':>10} {'MPC / agent':>12}")
+    print(
+        f"{'episodes':>9} {'interlock':>10} {'one at a time':>14} {'batched':>10} "
+        f"{'MPC / agent':>12}"
+    )
     for batch in args.batches:
-        a = agent_cost(batch, args.suite, args.seed)
-        ratio = mpc_per_decision[batch] / a["batched_s" if batch > 1 else "single_s"]
-        print(
-            f"{batch:>9} {a['single_s'] * 1e6:>11,.0f} us {a['batched_s'] * 1e6:>7,.0f} us "
-            f"{ratio:>11,.0f}x"
-        )
+        for interlock in (True, False):
+            a = agent_cost(batch, args.suite, args.seed, interlock)
+            ratio = mpc_per_decision[batch] / a["batched_s" if batch > 1 else "single_s"]
+            print(
+                f"{batch:>9} {'on' if interlock else 'off':>10} {a['single_s'] * 1e6:>11,.0f} us "
+                f"{a['batched_s'] * 1e6:>7,.0f} us {ratio:>11,.0f}x"
+            )
 
 
 if __name__ == "__main__":
