@@ -124,8 +124,9 @@ class GoalActor(nn.Module):
         a = th.clamp(action, -1.0, 1.0)
         gap_c = (desired[:, 2:3] - achieved[:, 2:3]) * float(GOAL_HALF_RANGE[2])
         cooling = (gap_c < -COOLING_BAND_C).to(a.dtype)
-        overlap = (th.minimum(a[:, HEATER : HEATER + 1], a[:, SPRAY : SPRAY + 1]) + 1.0) / 2.0
-        return a - 2.0 * overlap * cooling * self.heat_spray
+        # the overlap of setpoints (a + 1) / 2, in actions: twice it, min(a_h, a_s) + 1
+        twice_overlap = th.minimum(a[:, HEATER : HEATER + 1], a[:, SPRAY : SPRAY + 1]) + 1.0
+        return a - twice_overlap * cooling * self.heat_spray
 
     def command(self, action: th.Tensor, obs: th.Tensor) -> th.Tensor:
         """``action`` (n, 5) after the command filter, from the positions in ``obs``."""

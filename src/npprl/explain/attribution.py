@@ -46,6 +46,8 @@ from npprl.plant import DEFAULT_DEVICES, DEVICES
 
 CURRENT = ("pressure", "level", "temperature")
 DEVIATIONS = tuple(f"{name}_deviation" for name in CURRENT)
+INTERLOCK_INPUT = "cooling_interlock"
+"""The input that carries the cooling interlock's share of each action (module docstring)."""
 GROUPS = {
     "pressure": ("pressure", "pressure_deviation", "pressure_change"),
     "level": ("level", "level_deviation", "level_change"),
@@ -53,7 +55,7 @@ GROUPS = {
     "limits": ("pt_lower_margin", "pt_upper_margin", "level_lower_margin",
                "level_upper_margin", mdp.RATE_MARGIN_FEATURE),
     "devices": DEVICE_FEATURES,
-    "interlock": ("cooling_interlock",),
+    "interlock": (INTERLOCK_INPUT,),
 }  # fmt: skip
 """Inputs by what they are about (the console's and the plots' grouping). The PT margins are
 functions of P and T together, so they are a group of their own: put with pressure, they
@@ -73,7 +75,7 @@ def observation_names(card: dict[str, Any]) -> tuple[str, ...]:
 def input_names(card: dict[str, Any]) -> tuple[str, ...]:
     """The attributed inputs: the observation features, current P/V/T, deviations, and the
     cooling interlock for an actor that has one."""
-    interlock = ("cooling_interlock",) if interlock_of(card) else ()
+    interlock = (INTERLOCK_INPUT,) if interlock_of(card) else ()
     return (*observation_names(card), *CURRENT, *DEVIATIONS, *interlock)
 
 
