@@ -59,6 +59,9 @@ SUITES := paper-heatup table1 cooldown-a cooldown-b target-steps robustness tech
 SHIP_COMMAND_GAIN ?= 0.5
 SHIP_TEMPERATURE_RAMP ?= 0.85
 SHIP_COOLING_INTERLOCK ?= on
+ifneq ($(filter-out on off,$(SHIP_COOLING_INTERLOCK)),)
+$(error SHIP_COOLING_INTERLOCK=$(SHIP_COOLING_INTERLOCK): use on or off)
+endif
 train: venv
 	$(PY) -m npprl.cli train --preset fast --seed 0 --out $(RUN) --overwrite $(TRAIN_ARGS)
 	$(MAKE) evaluate CONTROLLER=$(RUN) EVAL_OUT=$(RUN)/evaluation COMMAND_GAIN=$(SHIP_COMMAND_GAIN) \
@@ -72,6 +75,10 @@ EVAL_OUT ?= runs/evaluation-$(notdir $(CONTROLLER))
 # COOLING_INTERLOCK=on/off: npprl evaluate --cooling-interlock / --no-cooling-interlock
 COMMAND_GAIN ?=
 TEMPERATURE_RAMP ?=
+COOLING_INTERLOCK ?=
+ifneq ($(filter-out on off,$(COOLING_INTERLOCK)),)
+$(error COOLING_INTERLOCK=$(COOLING_INTERLOCK): use on or off, or leave it empty for the controller's own)
+endif
 evaluate: venv
 	@for suite in $(SUITES); do \
 	  $(PY) -m npprl.cli evaluate --controller $(CONTROLLER) --suite $$suite \
