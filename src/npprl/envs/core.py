@@ -371,13 +371,16 @@ class HeatupCore:
         self.previous = self.values()
 
     def _step_traced(self, setpoints: NDArray[np.float64]) -> None:
-        rows: list[list[NDArray[np.float64]]] = [[] for _ in range(self.n)]
+        """The 60-s step one second at a time, the plant read each second and the record
+        rows of the whole step made at once from the stacked readings."""
+        p = self.plant
+        seconds: list[tuple[NDArray[np.float64], ...]] = []
         for _ in range(AGENT_STEP_S):
-            self.plant.step(setpoints, seconds=1)
-            block = self.trace_rows()
-            for i in range(self.n):
-                rows[i].append(block[i])
-        self.trace = rows
+            p.step(setpoints, seconds=1)
+            seconds.append((p.time_s, self.values(), p.devices, p.temperature_rise_last_hour_c))
+        time_s, values, devices, rise = (np.stack(x) for x in zip(*seconds, strict=True))
+        block = self._trace_block(time_s, values, devices, rise)
+        self.trace = [list(block[:, i]) for i in range(self.n)]
 
     def _apply_schedules(self) -> None:
         t = self.plant.time_s
@@ -406,10 +409,31 @@ class HeatupCore:
 
     def trace_rows(self) -> NDArray[np.float64]:
         """The operating-record row of every env now: (n, len(TRACE_COLUMNS))."""
-        now = self.now()
-        return np.column_stack(
-            [self.plant.time_s, now.values, now.devices, self.targets, now.terms]
+        p = self.plant
+        block = self._trace_block(
+            p.time_s[None],
+            self.values()[None],
+            p.devices[None],
+            p.temperature_rise_last_hour_c[None],
         )
+        row: NDArray[np.float64] = block[0]
+        return row
+
+    def _trace_block(
+        self,
+        time_s: NDArray[np.float64],
+        values: NDArray[np.float64],
+        devices: NDArray[np.float64],
+        rise: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """Record rows (k, n, len(TRACE_COLUMNS)) from k readings of the n plants (time
+        (k, n), values and devices (k, n, ...), the last hour's temperature rise (k, n)),
+        under the current targets: the reward terms as ``Reading.read`` gives them."""
+        achieved = mdp.normalize_goal(values)
+        met, code = _assessed(achieved, mdp.normalize_goal(self.targets), rise, self.rate_limits)
+        targets = np.broadcast_to(self.targets, values.shape)
+        parts = [time_s[..., None], values, devices, targets, mdp.terms_of(met, code)]
+        return np.concatenate(parts, axis=-1)
 
     def values(self) -> NDArray[np.float64]:
         """Raw (P [kg/cm²], V [%], T [°C]) per env, (n, 3)."""
@@ -427,6 +451,22 @@ class HeatupCore:
 _LABELS = {int(v): v.label for v in Violation}
 _NO_VIOLATION = int(Violation.NONE)
 _HEATUP_RATE = int(Violation.HEATUP_RATE)
+
+
+def _assessed(
+    achieved: NDArray[np.float32],
+    desired: NDArray[np.float32],
+    rise: NDArray[np.float64],
+    rate_limits: NDArray[np.float64],
+) -> tuple[NDArray[np.bool_], NDArray[np.int8]]:
+    """(objectives met, violation code) of goals (..., 3), the heat-up-rate limit included:
+    a rise over the last hour above it (False where the limit is NaN: none) is a
+    violation where no other is."""
+    met, code = mdp.assess(achieved, desired)
+    over = rise > rate_limits
+    if over.any():
+        code = np.where((code == _NO_VIOLATION) & over, _HEATUP_RATE, code).astype(np.int8)
+    return met, code
 
 
 @dataclass(frozen=True)
@@ -465,10 +505,7 @@ class Reading:
             feats = np.concatenate([feats, *extra], axis=1)
         achieved = mdp.normalize_goal(values)
         desired = mdp.normalize_goal(core.targets)
-        met, code = mdp.assess(achieved, desired)
-        over = rise > core.rate_limits  # False where NaN: no limit
-        if over.any():
-            code = np.where((code == _NO_VIOLATION) & over, _HEATUP_RATE, code).astype(np.int8)
+        met, code = _assessed(achieved, desired, rise, core.rate_limits)
         return cls(
             values,
             devices,
