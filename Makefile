@@ -6,7 +6,7 @@ PYTHON ?= python3
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: venv test test-fast lint format bench bench-compare plant-report train evaluate sweep clean
+.PHONY: venv test test-arithmetic test-fast lint format bench bench-compare plant-report train evaluate sweep clean
 
 venv: $(VENV)/.installed
 
@@ -20,8 +20,15 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev,sweep,onnx,explain]'
 	touch $@
 
+# The whole suite, then its exact comparisons again (the tests marked arithmetic: golden
+# traces, the agent's stored bits) with every library held to its baseline instruction set,
+# as another machine would compute them (python -m npprl.bench.arithmetic run --setting all).
 test: venv
 	$(PY) -m pytest
+	$(MAKE) test-arithmetic
+
+test-arithmetic: venv
+	$(PY) -m npprl.bench.arithmetic run --setting all -- $(PY) -m pytest -m arithmetic -p no:cacheprovider
 
 # Everything but the tests marked slow (end-to-end runs in subprocesses, the golden traces).
 test-fast: venv

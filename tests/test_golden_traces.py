@@ -2,12 +2,20 @@
 episode each of the MPC and of random actions through the shield), their per-second operating
 records hashed. A refactoring that changes nothing a user sees leaves every hash as it is.
 
-Two checks, because floating-point results are only bit-identical on the same arithmetic:
+What the bits depend on (docs/benchmarks.md#reproducible-arithmetic, measured): the plant,
+the PI, the MPC and the shield are Numba float64 and NumPy, the agent acts in
+``npprl.inference``'s fixed-order float32 arithmetic; none of them depends on the CPU, its
+SIMD width, the BLAS or the batch size (the same records on an Intel AVX-512 and an AMD
+AVX2 machine, and under ``python -m npprl.bench.arithmetic run``'s baseline code paths).
+They do depend on the versions of the libraries that compute them: ``FINGERPRINT``. So:
 
-- on every machine, a summary of each episode (final P, V, T, return, steps, the record's
-  column sums) equals the stored one to 1e-9 relative: a behaviour change fails it anywhere;
-- where the machine's fingerprint (LLVM's host CPU, NumPy, Numba, Python) equals the one the
-  hashes were written on, every record's SHA-256 equals the stored one: bit for bit.
+- where the fingerprint equals the stored one, on any CPU, every record's SHA-256 and every
+  summary (final P, V, T, return, steps, the record's column sums) equal the stored ones,
+  bit for bit;
+- elsewhere (another NumPy, Numba, CoolProp, PyTorch, Python or architecture), the summaries
+  equal the stored ones to ``OTHER_FINGERPRINT_RTOL``, from a measurement: moving every
+  action of these episodes by one float32 ulp (another arithmetic's last bit) changes a
+  summary by at most SENSITIVITY_MEASURED relative (``python -m npprl.bench.arithmetic``).
 
 Regenerate (only for a change meant to change behaviour, and say so in the commit):
 
@@ -26,7 +34,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.arithmetic]
 
 DATA = Path(__file__).parent / "data" / "golden-traces.json"
 SEED = 20_000_000
@@ -40,16 +48,19 @@ CASES: list[tuple[str, str, int, bool]] = [
 """(controller, suite, episodes, shield)."""
 
 
+SENSITIVITY_MEASURED = 4.5e-8
+OTHER_FINGERPRINT_RTOL = 1e-6
+
+
 def fingerprint() -> dict[str, str]:
-    import llvmlite.binding
-    import numba
+    """What the records' bits depend on: the versions of what computes them (not the CPU)."""
+    from importlib.metadata import version
 
     return {
-        "cpu": str(llvmlite.binding.get_host_cpu_name()),
         "machine": platform.machine(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
         "python": platform.python_version(),
+        "libc": "-".join(platform.libc_ver()),
+        **{name: version(name) for name in ("numpy", "numba", "llvmlite", "CoolProp", "torch")},
     }
 
 
@@ -105,9 +116,11 @@ def test_every_case_is_stored(golden: dict[str, Any], now: dict[str, dict[str, A
 def test_episode_summaries_are_unchanged(
     golden: dict[str, Any], now: dict[str, dict[str, Any]]
 ) -> None:
+    """Bit for bit under the stored fingerprint, to a measured tolerance elsewhere."""
+    rtol = 0.0 if golden["fingerprint"] == fingerprint() else OTHER_FINGERPRINT_RTOL
     for key, stored in golden["episodes"].items():
         np.testing.assert_allclose(
-            now[key]["summary"], stored["summary"], rtol=1e-9, atol=1e-9, err_msg=key
+            now[key]["summary"], stored["summary"], rtol=rtol, atol=0.0, err_msg=key
         )
 
 
@@ -116,17 +129,25 @@ def test_records_are_bit_for_bit_unchanged(
 ) -> None:
     if golden["fingerprint"] != fingerprint():
         pytest.skip(
-            f"hashes written on {golden['fingerprint']}, this is {fingerprint()}: bit-identical "
-            "floats are only defined on the same arithmetic (the summaries are checked)"
+            f"hashes written with {golden['fingerprint']}, this is {fingerprint()}: "
+            "bit-identical records are defined for the same libraries (summaries checked to "
+            f"{OTHER_FINGERPRINT_RTOL:g})"
         )
     changed = [k for k, v in golden["episodes"].items() if now[k]["sha256"] != v["sha256"]]
-    assert not changed, f"records changed: {changed}"
+    assert not changed, f"records changed (written on {golden['written_on']}): {changed}"
 
 
 if __name__ == "__main__":
     if sys.argv[1:] != ["--write"]:
         sys.exit(__doc__)
     DATA.parent.mkdir(exist_ok=True)
-    doc = {"seed": SEED, "fingerprint": fingerprint(), "episodes": compute()}
+    from npprl.bench.arithmetic import machine
+
+    doc = {
+        "seed": SEED,
+        "fingerprint": fingerprint(),
+        "written_on": machine(),
+        "episodes": compute(),
+    }
     DATA.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {DATA}: {len(doc['episodes'])} episodes")

@@ -9,7 +9,7 @@ import npprl
 
 ROOT = Path(npprl.__file__).parent
 LAYERS = (
-    ("protocol", "files", "plant"),
+    ("protocol", "files", "plant", "inference"),
     ("registration", "envs"),
     ("baselines", "deploy"),
     ("control",),

@@ -427,12 +427,12 @@ def _export(args: argparse.Namespace) -> int:
         return 2
     print(f"wrote {path} ({path.stat().st_size:,} bytes) from {folder}")
     print(
-        f"onnxruntime vs torch on {ox.CHECK_ENVS} episodes x {ox.CHECK_STEPS} decisions: "
+        f"onnxruntime vs predict on {ox.CHECK_ENVS} episodes x {ox.CHECK_STEPS} decisions: "
         f"max |difference| {worst:.1e}"
     )
     if worst > ox.CHECK_ATOL:
         print(
-            f"npprl export: the ONNX actor differs from the torch one by > {ox.CHECK_ATOL}",
+            f"npprl export: the ONNX actor differs from predict by > {ox.CHECK_ATOL}",
             file=sys.stderr,
         )
         return 1

@@ -10,6 +10,7 @@ from npprl.agents.buffers import PAPER_HER_OFFSET, PaperHerReplayBuffer
 from npprl.agents.checkpoints import load_buffer, save_buffer
 from npprl.agents.training import build_model
 from npprl.agents.vec_env import SB3HeatupVecEnv
+from tests.tolerances import ACTION_ATOL
 
 
 def test_paper_her_relabels_5_percent_with_the_goal_3_steps_ahead() -> None:
@@ -42,11 +43,6 @@ def test_paper_her_relabels_5_percent_with_the_goal_3_steps_ahead() -> None:
     assert 0.03 < relabelled.mean() < 0.07
 
 
-# Batched and single float32 forward passes round differently (different matmul kernels; CI saw
-# 1.5e-6 on the shipped actor); a wrong weight or missing squash would be off by far more.
-BATCH_ATOL = 1e-5
-
-
 def _model() -> object:
     env = SB3HeatupVecEnv(num_envs=2, observe_devices=True)
     return build_model(FAST.replace(n_envs=2, learning_starts=800, buffer_size=2000), env, 0, None)
@@ -59,10 +55,10 @@ def test_exported_actor_acts_as_the_sb3_policy(tmp_path: Path) -> None:
     obs = env.reset()
     sb3_action, _ = model.predict(obs, deterministic=True)  # type: ignore[attr-defined]
     ours, _ = actor.predict(obs)
-    np.testing.assert_allclose(ours, sb3_action, rtol=0, atol=BATCH_ATOL)
+    np.testing.assert_allclose(ours, sb3_action, rtol=0, atol=ACTION_ATOL)
     single, _ = actor.predict({k: v[0] for k, v in obs.items()})
     assert single.shape == (5,)
-    np.testing.assert_allclose(single, ours[0], rtol=0, atol=BATCH_ATOL)
+    np.testing.assert_array_equal(single, ours[0])  # each row acts alone
     actor.save(tmp_path / "actor")
     loaded = ActorPolicy.load(tmp_path / "actor")
     assert loaded.predict(obs)[0].tobytes() == ours.tobytes()  # identical after save/load

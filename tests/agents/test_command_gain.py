@@ -18,6 +18,7 @@ from npprl.envs.core import DEVICE_FEATURES
 from npprl.envs.mdp import filtered
 from npprl.envs.rollout import run_episodes, summarize
 from npprl.explain import attribute
+from tests.tolerances import ACTION_ATOL
 
 GAIN = 0.5
 PRESET = FAST.replace(n_envs=3, learning_starts=1200, buffer_size=3000, command_gain=GAIN)
@@ -55,8 +56,9 @@ def test_the_actor_moves_each_device_gain_of_the_way_from_where_it_is() -> None:
         ours, _ = actor.predict(obs)
         here = 2.0 * obs["observation"][:, _columns(actor)] - 1.0
         expected = filtered(raw, obs["observation"][:, _columns(actor)], GAIN)
-        np.testing.assert_allclose(ours, expected, rtol=0, atol=1e-5)
-        np.testing.assert_allclose(ours - here, GAIN * (raw - here), rtol=0, atol=2e-5)
+        np.testing.assert_allclose(ours, expected, rtol=0, atol=ACTION_ATOL)
+        # both sides carry one implementation's rounding
+        np.testing.assert_allclose(ours - here, GAIN * (raw - here), rtol=0, atol=2 * ACTION_ATOL)
         obs, *_ = env.step(rng.uniform(-1, 1, (4, 5)).astype(np.float32))
     noisy, _ = actor.predict(obs, deterministic=False)
     here = 2.0 * obs["observation"][:, _columns(actor)] - 1.0
@@ -64,7 +66,7 @@ def test_the_actor_moves_each_device_gain_of_the_way_from_where_it_is() -> None:
     # without the key (every card before npprl 0.6): no filter
     plain = ActorPolicy.from_sb3(model, {"observe_devices": True, "observe_rate_limit": True})
     raw, _ = model.predict(obs, deterministic=True)  # type: ignore[attr-defined]
-    np.testing.assert_allclose(plain.predict(obs)[0], raw, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(plain.predict(obs)[0], raw, rtol=0, atol=ACTION_ATOL)
 
 
 def test_the_training_env_filters_what_sac_samples_as_the_actor_does() -> None:
@@ -119,10 +121,10 @@ def test_onnx_file_and_attributions_carry_the_filter(tmp_path: Path) -> None:
     rng = np.random.default_rng(2)
     for _ in range(10):
         torch_action = loaded.predict(obs)[0]
-        np.testing.assert_allclose(runtime.predict(obs)[0], torch_action, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(runtime.predict(obs)[0], torch_action, rtol=0, atol=ACTION_ATOL)
         obs, *_ = env.step(rng.uniform(-1, 1, (5, 5)).astype(np.float32))
     why = attribute(loaded, obs, steps=64)
-    np.testing.assert_allclose(why.actions, loaded.predict(obs)[0], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(why.actions, loaded.predict(obs)[0], rtol=0, atol=ACTION_ATOL)
     # the filtered action is linear in the device positions: they now carry a share of it
     devices = [why.inputs.index(n) for n in DEVICE_FEATURES]
     assert np.abs(why.values[:, :, devices]).sum() > 0.0

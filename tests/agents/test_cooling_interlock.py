@@ -20,6 +20,7 @@ from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY, setpoints_from_action
 from npprl.evaluation import controllers
 from npprl.evaluation.run import evaluate
 from npprl.explain import attribute
+from tests.tolerances import ACTION_ATOL
 
 OTHERS = [0, 1, 3]  # charging, letdown, RHR Hx: never touched
 
@@ -68,7 +69,7 @@ def test_the_shipped_agent_carries_it_in_torch_and_onnx_alike(tmp_path: Path) ->
         "desired_goal": rng.uniform(-1, 1, (n, 3)).astype(np.float32),
     }
     ours = agent.predict(obs)[0]
-    np.testing.assert_allclose(runtime.predict(obs)[0], ours, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(runtime.predict(obs)[0], ours, rtol=0, atol=ACTION_ATOL)
     agent.actor.cooling_interlock = False
     plain = agent.predict(obs)[0]
     changed = np.abs(plain - ours).max(axis=1) > 0
@@ -122,7 +123,7 @@ def test_its_share_of_each_action_is_an_input_and_the_attribution_stays_complete
     batch = {k: np.stack([o[k] for o in seen]) for k in obs}
     why = attribute(agent, batch, steps=64)
     j = why.inputs.index("cooling_interlock")
-    np.testing.assert_allclose(why.actions, agent.predict(batch)[0], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(why.actions, agent.predict(batch)[0], rtol=0, atol=ACTION_ATOL)
     assert why.completeness.max() < 0.05
     assert np.abs(why.values[:, [HEATER, SPRAY], j]).max() > 0.05  # it acts on this cooldown
     np.testing.assert_array_equal(why.values[:, OTHERS, j], 0.0)

@@ -16,6 +16,7 @@ from npprl.agents.onnx_export import max_difference, to_onnx
 from npprl.agents.pretrained import pretrained_dir
 from npprl.deploy import OnnxPolicy, env_kwargs, load_onnx, load_onnx_pretrained
 from npprl.envs.vector import HeatupVectorEnv
+from tests.tolerances import ACTION_ATOL
 
 
 def test_cli_export_matches_torch_within_1e_5(
@@ -32,17 +33,17 @@ def test_cli_export_matches_torch_within_1e_5(
     for _ in range(40):  # states the agent reaches, and states it would not (random actions)
         ours, theirs = agent.predict(obs)[0], runtime.predict(obs)[0]
         assert theirs.shape == (16, 5) and theirs.dtype == np.float32
-        np.testing.assert_allclose(theirs, ours, rtol=0, atol=1e-5)
+        np.testing.assert_allclose(theirs, ours, rtol=0, atol=ACTION_ATOL)
         single = runtime.predict({k: v[3] for k, v in obs.items()})[0]
         assert single.shape == (5,)
-        np.testing.assert_allclose(single, ours[3], rtol=0, atol=1e-5)
+        np.testing.assert_allclose(single, ours[3], rtol=0, atol=ACTION_ATOL)
         obs, *_ = env.step(np.where(rng.random((16, 1)) < 0.5, ours, rng.uniform(-1, 1, (16, 5))))
 
 
 def test_the_shipped_onnx_files_are_the_shipped_actors() -> None:
     for name in ("fast", "fast-0.5", "fast-0.4", "fast-noher"):
         runtime = load_onnx_pretrained(name)
-        assert max_difference(load_pretrained(name), runtime.path, envs=4, steps=20) < 1e-5
+        assert max_difference(load_pretrained(name), runtime.path, envs=4, steps=20) < ACTION_ATOL
     # built from the weights, deterministically: the shipped file is what export writes today
     shipped = (pretrained_dir() / "actor.onnx").read_bytes()
     assert to_onnx(load_pretrained()).SerializeToString() == shipped

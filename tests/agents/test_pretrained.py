@@ -12,9 +12,6 @@ from npprl.deploy import env_kwargs
 from npprl.envs.rollout import run_episodes, summarize
 
 SEEDS = [30_000_000 + k for k in range(12)]
-# A float32 network gives a batch of 3 and a batch of 1 through different matmul kernels, whose
-# sums round differently (CI saw 1.5e-6 on a tanh output); a real mismatch would be far larger.
-BATCH_ATOL = 1e-5
 
 
 def test_weights_load_without_unpickling() -> None:
@@ -40,7 +37,7 @@ def test_predict_single_and_batched() -> None:
     batched, _ = agent.predict(obs, deterministic=True)
     single, _ = agent.predict({k: v[1] for k, v in obs.items()}, deterministic=True)
     assert batched.shape == (3, 5) and single.shape == (5,)
-    np.testing.assert_allclose(single, batched[1], rtol=0, atol=BATCH_ATOL)
+    np.testing.assert_array_equal(single, batched[1])  # each row acts alone (npprl.inference)
     assert np.all(np.abs(batched) <= 1.0)
 
 

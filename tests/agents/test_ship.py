@@ -11,6 +11,7 @@ import pytest
 from npprl.agents import ship as ship_module
 from npprl.agents.pretrained import pretrained_card, pretrained_dir
 from npprl.deploy import load_onnx
+from tests.tolerances import ACTION_ATOL
 
 
 def _finished_run(root: Path, values: bool = False) -> Path:
@@ -116,7 +117,7 @@ def test_a_command_filter_can_be_built_into_the_shipped_actor(
     here = 2.0 * obs["observation"][column : column + 5] - 1.0
     assert np.allclose(out, here + 0.5 * (raw - here), atol=1e-6)
     onnx = load_onnx(filtered / "actor.onnx")
-    assert np.allclose(onnx.predict(obs)[0], out, atol=1e-5)
+    assert np.allclose(onnx.predict(obs)[0], out, rtol=0, atol=ACTION_ATOL)
 
 
 @pytest.mark.parametrize(

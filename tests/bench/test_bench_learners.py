@@ -16,6 +16,7 @@ import torch as th
 
 from npprl.bench import learners
 from npprl.bench.train import time_to
+from tests.tolerances import CRITIC_SCALE_RTOL
 
 
 @pytest.mark.timeout(300)
@@ -65,7 +66,10 @@ def test_fused_critic_is_sb3s_critic() -> None:
     actions = th.rand(7, 5) * 2 - 1
     for fused, plain in zip(critic(obs, actions), reference(obs, actions), strict=True):
         assert fused.shape == plain.shape == (7, 1)
-        np.testing.assert_allclose(fused.detach(), plain.detach(), atol=1e-5)
+        scale = float(plain.detach().abs().max())
+        np.testing.assert_allclose(
+            fused.detach(), plain.detach(), rtol=0, atol=CRITIC_SCALE_RTOL * scale
+        )
 
 
 def test_competitor_ends_by_itself() -> None:

@@ -17,6 +17,7 @@ from npprl.explain.attribution import GROUPS
 from npprl.explain.values import HEADS, HeadNet, ValueSplit
 from npprl.plant import DEVICES
 from tests.console.helpers import TOKEN, authorised, tiny_agent
+from tests.tolerances import ACTION_ATOL
 
 
 def _value_split(observation_dim: int = 13) -> ValueSplit:
@@ -50,7 +51,7 @@ def test_explanation_per_device(client: TestClient, session: ConsoleSession) -> 
     assert session.agent is not None
     action, _ = session.agent.predict(session.core.observation())
     assert [why["devices"][d]["action"] for d in DEVICES] == pytest.approx(
-        action[0].tolist(), abs=1e-5
+        action[0].tolist(), abs=ACTION_ATOL
     )
 
 

@@ -17,6 +17,7 @@ from npprl.envs.core import HeatupConfig, HeatupCore
 from npprl.explain import attribute, baseline, counterfactual, input_names
 from npprl.explain import values as vs
 from npprl.plant import DEVICES
+from tests.tolerances import ACTION_ATOL
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +48,7 @@ def test_attributions_are_complete_and_converge(agent: ActorPolicy, episode: dic
     assert np.median(fine.completeness) < 5e-3
     assert fine.completeness.max() < coarse.completeness.max() / 4  # error ~ 1/steps
     # the actions explained are the agent's
-    np.testing.assert_allclose(fine.actions, agent.predict(episode)[0], atol=1e-5)
+    np.testing.assert_allclose(fine.actions, agent.predict(episode)[0], rtol=0, atol=ACTION_ATOL)
 
 
 def test_a_single_input_network_is_attributed_exactly() -> None:
@@ -131,7 +132,7 @@ def test_counterfactual_agent_branch_is_the_live_future(agent: ActorPolicy) -> N
     for _ in range(15):
         obs, *_ = env.step(agent.predict(obs)[0])
         live.append(core.values()[0].copy())
-    np.testing.assert_allclose(what_if.values[0, 1:], np.array(live), atol=1e-4)
+    np.testing.assert_array_equal(what_if.values[0, 1:], np.array(live))  # the same bits
     held = what_if.setpoints[1, :, DEVICES.index("spray")]
     assert np.all(held == pytest.approx(what_if.held_at))
     summary = what_if.summary()

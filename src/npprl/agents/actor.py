@@ -1,7 +1,10 @@
 """A trained actor on its own: small, loadable without SB3, weights loaded safely.
 
 Files: ``actor.pt`` (a state dict, read with ``torch.load(weights_only=True)``) and
-``actor.json`` (the architecture). ``predict`` follows SB3's signature."""
+``actor.json`` (the architecture). ``predict`` follows SB3's signature and acts in
+``npprl.inference``'s fixed-order arithmetic: the same action, bit for bit, on every CPU
+and at every batch size (PyTorch's own matrix products are not; ``GoalActor.action`` keeps
+them, differentiable, for the explanations)."""
 
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
+from npprl import inference
 from npprl.deploy import CardPolicy, env_kwargs, interlock_of
 from npprl.envs.core import HeatupConfig
 from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY, TOLERANCE, check_gain
@@ -114,6 +118,8 @@ class GoalActor(nn.Module):
         mask = th.zeros(action_dim)
         mask[[HEATER, SPRAY]] = 1.0
         self.register_buffer("heat_spray", mask, persistent=False)
+        self._inference_key: tuple[tuple[int, int], ...] = ()
+        self._inference_cache: tuple[list[inference.Layer], inference.Layer, inference.Layer]
 
     def interlock(self, action: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
         """``action`` (n, 5) with the cooling interlock: where the temperature goal is below
@@ -136,6 +142,13 @@ class GoalActor(nn.Module):
         here = 2.0 * obs[:, c : c + action.shape[1]] - 1.0
         return here + self.command_gain * (th.clamp(action, -1.0, 1.0) - here)
 
+    def rules(
+        self, squashed: th.Tensor, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor
+    ) -> th.Tensor:
+        """The network's squashed action through the cooling interlock and the command
+        filter (elementwise float32 operations: the same bits on any CPU)."""
+        return self.command(self.interlock(squashed, achieved, desired), obs)
+
     def action(
         self,
         obs: th.Tensor,
@@ -143,12 +156,51 @@ class GoalActor(nn.Module):
         desired: th.Tensor,
         noise: th.Tensor | None = None,
     ) -> th.Tensor:
-        """The action the agent takes: tanh(mean), or tanh(mean + noise x std) with
-        ``noise``, through the cooling interlock and the command filter."""
+        """The action the agent takes, in PyTorch's arithmetic (differentiable, as the
+        explanations need it; ``act`` is the reproducible one): tanh(mean), or
+        tanh(mean + noise x std) with ``noise``, through the cooling interlock and the
+        command filter."""
         mean, log_std = self(obs, achieved, desired)
         if noise is not None:
             mean = mean + noise * log_std.exp()
-        return self.command(self.interlock(th.tanh(mean), achieved, desired), obs)
+        return self.rules(th.tanh(mean), obs, achieved, desired)
+
+    def act(
+        self,
+        obs: th.Tensor,
+        achieved: th.Tensor,
+        desired: th.Tensor,
+        noise: NDArray[np.float32] | None = None,
+    ) -> th.Tensor:
+        """``action`` in ``npprl.inference``'s fixed-order arithmetic: each row's action
+        depends on its inputs and the weights alone (not on the CPU, the BLAS or the rows
+        beside it); within float32 rounding of ``action``."""
+        hidden, mu, log_std = self.inference_layers()
+        with th.no_grad():
+            latent = inference.mlp(self.features(obs, achieved, desired).numpy(), hidden)
+            mean = inference.dense(latent, *mu, False)
+            if noise is not None:
+                log_sd = inference.dense(latent, *log_std, False)
+                sd = inference.exp(np.clip(log_sd, LOG_STD_MIN, LOG_STD_MAX))
+                mean = mean + noise.astype(np.float32) * sd
+            squashed = th.from_numpy(inference.tanh(mean))
+            return self.rules(squashed, obs, achieved, desired)
+
+    def inference_layers(
+        self,
+    ) -> tuple[list[inference.Layer], inference.Layer, inference.Layer]:
+        """(hidden layers, mean head, log-std head) as ``npprl.inference`` takes them,
+        rebuilt whenever a weight has changed (``load_state_dict`` or training in place)."""
+        key = tuple((id(p), p._version) for p in self.parameters())
+        if self._inference_key != key:
+
+            def of(m: nn.Linear) -> inference.Layer:
+                return inference.layer(m.weight.detach().numpy(), m.bias.detach().numpy())
+
+            hidden = [of(m) for m in self.latent if isinstance(m, nn.Linear)]
+            self._inference_cache = (hidden, of(self.mu), of(self.log_std))
+            self._inference_key = key
+        return self._inference_cache
 
     def features(self, obs: th.Tensor, achieved: th.Tensor, desired: th.Tensor) -> th.Tensor:
         return goal_features(obs, achieved, desired, self.scale)
@@ -197,7 +249,7 @@ class ActorPolicy(CardPolicy):
     def __init__(self, actor: GoalActor, card: dict[str, Any]) -> None:
         self.actor = actor.eval()
         self.card = card
-        self._rng = th.Generator().manual_seed(int(card.get("seed", 0)))
+        self._rng = np.random.default_rng(int(card.get("seed", 0)))
 
     def predict(
         self,
@@ -215,14 +267,12 @@ class ActorPolicy(CardPolicy):
             th.as_tensor(np.atleast_2d(np.asarray(observation[k], dtype=np.float32)))
             for k in ("observation", "achieved_goal", "desired_goal")
         ]
-        with th.no_grad():
-            noise = None
-            if not deterministic:
-                shape = (tensors[0].shape[0], self.actor.mu.out_features)
-                noise = th.randn(shape, generator=self._rng)
-            obs_t, achieved, desired = tensors
-            action = self.actor.action(obs_t, achieved, desired, noise=noise)
-        out = action.numpy().astype(np.float32)
+        noise = None
+        if not deterministic:
+            shape = (tensors[0].shape[0], self.actor.mu.out_features)
+            noise = self._rng.standard_normal(shape).astype(np.float32)
+        obs_t, achieved, desired = tensors
+        out = self.actor.act(obs_t, achieved, desired, noise=noise).numpy().astype(np.float32)
         return (out[0] if single else out), None
 
     def save(self, directory: str | Path) -> None:

@@ -182,8 +182,8 @@ def export(policy: ActorPolicy, path: str | Path) -> Path:
 def max_difference(
     policy: ActorPolicy, path: str | Path, envs: int = CHECK_ENVS, steps: int = CHECK_STEPS
 ) -> float:
-    """Largest |onnxruntime action − torch action| over ``envs`` episodes (seeds 0..envs-1)
-    of ``steps`` decisions each, driven by the torch actor: what ``npprl export`` checks."""
+    """Largest |onnxruntime action − ``predict``'s| over ``envs`` episodes (seeds 0..envs-1)
+    of ``steps`` decisions each, driven by ``predict``: what ``npprl export`` checks."""
     from npprl.deploy import OnnxPolicy
     from npprl.envs.vector import HeatupVectorEnv
 
