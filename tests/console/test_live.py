@@ -214,9 +214,11 @@ def test_long_requests_leave_the_server_responsive(live_server: str) -> None:
             latencies.append(time.perf_counter() - started)
         thread.join()
         assert result["code"] == 200 and latencies
-        # before the fix one 24-h step froze every endpoint for 11.7 s; a loaded CI machine
-        # can stretch a request to a second or two
-        assert max(latencies) < 3.0, max(latencies)
+        # before the fix one 24-h step froze every endpoint for 11.7 s; with the lock
+        # released every plant minute but not handed over (an RLock), a reader still waited
+        # 3.0-3.8 s for a 1-h step on a 2-core AMD EPYC; handed over in order (FairLock), it
+        # waits one plant minute: 115 ms at most there, over 60 reads
+        assert max(latencies) < 1.0, max(latencies)
         # the record is streamed from disk, not built in memory
         with http.stream("GET", "/api/record.csv") as response:
             assert response.status_code == 200

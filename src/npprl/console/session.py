@@ -9,6 +9,7 @@ import shutil
 import tempfile
 import threading
 import weakref
+from collections import deque
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any, Literal, get_args
@@ -29,6 +30,48 @@ from npprl.explain.counterfactual import BRANCHES
 from npprl.explain.values import HEADS, ValueSplit
 from npprl.plant import DEVICES, SNAPSHOTS, Violation
 from npprl.plant.limits import violation
+
+class FairLock:
+    """A reentrant lock handed over in the order it was asked for. ``threading.RLock`` is
+    not: a thread that releases it and asks again at once (``advance``, every plant minute)
+    mostly gets it back before a waiting request wakes, so on a slow machine a one-hour step
+    held every reader for seconds. Here a waiter is served before the releaser's next turn."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition(threading.Lock())
+        self._owner: int | None = None
+        self._depth = 0
+        self._queue: deque[object] = deque()
+
+    def acquire(self) -> bool:
+        me = threading.get_ident()
+        with self._cond:
+            if self._owner == me:
+                self._depth += 1
+                return True
+            ticket = object()
+            self._queue.append(ticket)
+            while self._owner is not None or self._queue[0] is not ticket:
+                self._cond.wait()
+            self._queue.popleft()
+            self._owner, self._depth = me, 1
+            return True
+
+    def release(self) -> None:
+        with self._cond:
+            if self._owner != threading.get_ident():
+                raise RuntimeError("release of a FairLock this thread does not hold")
+            self._depth -= 1
+            if self._depth == 0:
+                self._owner = None
+                self._cond.notify_all()
+
+    def __enter__(self) -> bool:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
 
 Mode = Literal["agent", "pi", "mpc", "manual"]
 MODES: tuple[str, ...] = get_args(Mode)
@@ -150,7 +193,7 @@ class ConsoleSession:
         self.pi = PIController()
         self.mpc = MPCController()
         self.mpc.bind(self.core)
-        self.lock = threading.RLock()
+        self.lock = FairLock()
         self.seed = seed
         self.speed = "60"
         self.paused = False
