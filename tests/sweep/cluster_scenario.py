@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -38,7 +40,10 @@ DEADLINE_S = 900.0
 
 def ray(*args: str) -> None:
     ray_bin = Path(sys.executable).with_name("ray")
-    subprocess.run([str(ray_bin), *args], check=True, capture_output=True, timeout=120)
+    done = subprocess.run([str(ray_bin), *args], capture_output=True, text=True, timeout=120)
+    if done.returncode != 0:  # say why: a bare CalledProcessError hides ray's own message
+        tail = "\n".join((done.stdout + done.stderr).strip().splitlines()[-15:])
+        raise SystemExit(f"ray {' '.join(args)}: exit {done.returncode}\n{tail}")
 
 
 def attempts(out: Path) -> dict[str, list[dict[str, object]]]:
@@ -57,7 +62,11 @@ def main() -> None:
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "OMP_NUM_THREADS": "1"}
     os.environ.update(env)
     common = ["--num-cpus=1", "--disable-usage-stats", "--node-ip-address=127.0.0.1"]
-    ray("start", "--head", f"--port={PORT}", "--include-dashboard=false", *common)
+    # its own session folder (short: Ray's socket paths must fit 107 bytes), never /tmp/ray,
+    # where another test's Ray may have left its session
+    temp = Path(tempfile.mkdtemp(prefix="npprl-ray-", dir="/tmp"))
+    ray("start", "--head", f"--port={PORT}", "--include-dashboard=false", f"--temp-dir={temp}",
+        *common)  # fmt: skip
     ray("start", f"--address=127.0.0.1:{PORT}", *common)  # the second node
     sweep = subprocess.Popen(
         [
@@ -88,6 +97,7 @@ def main() -> None:
         sweep.kill()
     _, err = sweep.communicate(timeout=60)
     ray("stop", "--force")
+    shutil.rmtree(temp, ignore_errors=True)
     runs = {
         name: sorted(p.name for p in (out / "runs" / name).iterdir())
         for name in attempts(out)
