@@ -4,9 +4,9 @@ PyTorch's float32 matrix products on the CPU go to MKL (or oneDNN), which picks 
 CPU (SSE, AVX2, AVX-512) and per matrix shape, each summing the products in its own order.
 The shipped agent's actions so differ in the last bits between an Intel AVX-512 machine and
 an AMD AVX2 one, and on one machine between a batch of 1, 2 and 256 rows
-(docs/benchmarks.md#reproducible-arithmetic). In a closed loop a last bit is not always
-harmless: the charging and letdown valves step 3.76 % only when the setpoint is 3.76 % away,
-so one bit can decide a step, and the episode after it.
+(docs/reproducibility.md). In a closed loop a last bit is not always harmless: the charging
+and letdown valves step 3.76 % only when the setpoint is 3.76 % away, so one bit can decide
+a step, and the episode after it.
 
 Here a dense layer is, for every row alone, the sum over its inputs in increasing order,
 one float32 multiply and one float32 add per term (IEEE-754 round to nearest: Numba compiles
@@ -68,24 +68,24 @@ def _tanh64(x: float) -> float:
 
 
 @njit(cache=True)
-def tanh(x: NDArray[np.float32]) -> NDArray[np.float32]:
-    """tanh of a 2-D float32 array, each element rounded once from float64."""
+def _rounded(x: NDArray[np.float32], of_tanh: bool) -> NDArray[np.float32]:
     out = np.empty_like(x)
     for i in range(x.shape[0]):
         for j in range(x.shape[1]):
-            out[i, j] = np.float32(_tanh64(np.float64(x[i, j])))
+            v = np.float64(x[i, j])
+            out[i, j] = np.float32(_tanh64(v) if of_tanh else _exp64(v))
     return out
 
 
-@njit(cache=True)
+def tanh(x: NDArray[np.float32]) -> NDArray[np.float32]:
+    """tanh of a 2-D float32 array, each element rounded once from float64."""
+    return _rounded(x, True)
+
+
 def exp(x: NDArray[np.float32]) -> NDArray[np.float32]:
     """exp of a 2-D float32 array of values in (-700, 700) (a standard deviation from its
     log), each element rounded once from float64."""
-    out = np.empty_like(x)
-    for i in range(x.shape[0]):
-        for j in range(x.shape[1]):
-            out[i, j] = np.float32(_exp64(np.float64(x[i, j])))
-    return out
+    return _rounded(x, False)
 
 
 @njit(cache=True)

@@ -31,6 +31,7 @@ from npprl.explain.values import HEADS, ValueSplit
 from npprl.plant import DEVICES, SNAPSHOTS, Violation
 from npprl.plant.limits import violation
 
+
 class FairLock:
     """A reentrant lock handed over in the order it was asked for. ``threading.RLock`` is
     not: a thread that releases it and asks again at once (``advance``, every plant minute)
