@@ -2,7 +2,7 @@
 episode each of the MPC and of random actions through the shield), their per-second operating
 records hashed. A refactoring that changes nothing a user sees leaves every hash as it is.
 
-What the bits depend on (docs/benchmarks.md#reproducible-arithmetic, measured): the plant,
+What the bits depend on (docs/reproducibility.md, measured): the plant,
 the PI, the MPC and the shield are Numba float64 and NumPy, the agent acts in
 ``npprl.inference``'s fixed-order float32 arithmetic; none of them depends on the CPU, its
 SIMD width, the BLAS or the batch size (the same records on an Intel AVX-512 and an AMD
@@ -53,13 +53,21 @@ OTHER_FINGERPRINT_RTOL = 1e-6
 
 
 def fingerprint() -> dict[str, str]:
-    """What the records' bits depend on: the versions of what computes them (not the CPU)."""
+    """What the records' bits depend on: the versions of what computes them, and whether the
+    CPU has FMA and AVX2 (glibc picks its ``exp``, which the plant calls, by them: the two
+    variants differ in the last bit on about 0.06% of arguments), not which CPU it is."""
     from importlib.metadata import version
+
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__ as cpu
+    except ImportError:  # NumPy 1
+        from numpy.core._multiarray_umath import __cpu_features__ as cpu
 
     return {
         "machine": platform.machine(),
         "python": platform.python_version(),
         "libc": "-".join(platform.libc_ver()),
+        "fma_avx2": str(bool(cpu.get("FMA3") and cpu.get("AVX2"))),
         **{name: version(name) for name in ("numpy", "numba", "llvmlite", "CoolProp", "torch")},
     }
 
