@@ -92,7 +92,10 @@ def _rss_mb(pid: int) -> float:
 @pytest.mark.slow
 def test_rss_stays_flat_at_max_speed(tmp_path: Path) -> None:
     """`npprl console` at max speed with a watching client, for a bounded time: the RSS
-    slope after warm-up must be near zero (it was ~1 MB/s: 150 bytes per plant second)."""
+    growth per plant second after warm-up must be near zero (it was 150 bytes per plant
+    second). Measured over MEASURE_PLANT_S plant seconds, however long they take (40 to 300
+    s): the allocator's steps of up to ~1 MB are noise over 40 s at this machine's 900
+    plant-s/s (slopes of 0.2-1.5 MB/min in three runs), not over 240 s (0.09 MB/min)."""
     warmup_s = float(os.environ.get("NPPRL_MEMORY_WARMUP_S", "30"))
     measure_s = float(os.environ.get("NPPRL_MEMORY_MEASURE_S", "40"))
 
@@ -132,23 +135,29 @@ def test_rss_stays_flat_at_max_speed(tmp_path: Path) -> None:
             with connect(url, compression=None, proxy=None) as ws:
                 started = time.monotonic()
                 samples: list[tuple[float, float, float]] = []
-                while (now := time.monotonic() - started) < warmup_s + measure_s:
+
+                def measuring(now: float) -> bool:
+                    if now < warmup_s + measure_s:
+                        return True
+                    covered = samples[-1][2] - samples[0][2] if samples else 0.0
+                    return covered < MEASURE_PLANT_S and now < warmup_s + MEASURE_MAX_S
+
+                while measuring(now := time.monotonic() - started):
                     ws.recv(timeout=10)
                     if now > warmup_s and (not samples or now - samples[-1][0] >= 1.0):
                         plant_s = http.get("/api/state?trend_from=100000").json()["time_s"]
                         samples.append((now, _rss_mb(proc.pid), plant_s))
         t, rss, plant = (np.array(x) for x in zip(*samples, strict=True))
-        slope_mb_per_min = float(np.polyfit(t, rss, 1)[0] * 60)
+        bytes_per_plant_s = float(np.polyfit(plant, rss, 1)[0] * 1e6)
         plant_rate = float((plant[-1] - plant[0]) / (t[-1] - t[0]))
         print(
-            f"\nRSS {rss[0]:.1f} -> {rss[-1]:.1f} MB over {t[-1] - t[0]:.0f} s, slope "
-            f"{slope_mb_per_min:+.2f} MB/min, plant {plant_rate:.0f} plant-s/s, "
-            f"plant time {plant[-1] / 3600:.1f} h"
+            f"\nRSS {rss[0]:.1f} -> {rss[-1]:.1f} MB over {t[-1] - t[0]:.0f} s, "
+            f"{bytes_per_plant_s:+.1f} bytes per plant second, plant {plant_rate:.0f} "
+            f"plant-s/s, plant time {plant[-1] / 3600:.1f} h"
         )
         assert plant_rate > 500, "the plant hardly ran: the test measured nothing"
-        # unbounded growth was 150 bytes per plant second: at this rate, this many MB/min
-        old_growth = 150 * plant_rate * 60 / 1e6
-        assert slope_mb_per_min < min(2.0, old_growth / 10), (slope_mb_per_min, old_growth)
+        # the unbounded growth was 150 bytes per plant second
+        assert bytes_per_plant_s < 150 / 5, bytes_per_plant_s
         assert str(audit) in proc.stdout.readline()
     finally:
         proc.terminate()
@@ -156,6 +165,11 @@ def test_rss_stays_flat_at_max_speed(tmp_path: Path) -> None:
     entries = [json.loads(line) for line in audit.read_text().splitlines()]
     assert [(e["path"], e["status"]) for e in entries] == [("/api/speed", 200)]
     assert not list(Path(tmp_path / "tmp").iterdir())  # a stopped console leaves no record
+
+
+MEASURE_PLANT_S = 100_000
+"""Plant seconds the RSS is measured over: the old growth would add 15 MB in them."""
+MEASURE_MAX_S = 300.0
 
 
 def _wait_listening(port: int, proc: subprocess.Popen[str], timeout_s: float = 60.0) -> None:
