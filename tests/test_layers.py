@@ -11,6 +11,7 @@ ROOT = Path(npprl.__file__).parent
 LAYERS = (
     ("protocol", "files", "plant", "inference"),
     ("registration", "envs"),
+    ("agent",),  # the agent's card and act, below its backends (deploy, agents)
     ("baselines", "deploy"),
     ("control",),
     ("agents",),  # trains with the shield in the loop (control.shield_env)

@@ -542,8 +542,10 @@ def _console(args: argparse.Namespace) -> int:
         print(f"npprl console: --audit-log {audit}: {exc}", file=sys.stderr)
         return 2
     try:
-        session = ConsoleSession(agent, mode, values=values)
-    except ValueError as exc:  # value heads that do not fit the agent
+        session = ConsoleSession(
+            agent, mode, values=values, heatup_rate_limit_c_per_h=args.heatup_rate_limit
+        )
+    except ValueError as exc:  # value heads that do not fit the agent, a limit out of range
         print(f"npprl console: {exc}", file=sys.stderr)
         return 2
     app = create_app(
@@ -754,6 +756,12 @@ def main(argv: list[str] | None = None) -> int:
         "--controller",
         default="pretrained",
         help="pretrained, pi, mpc, manual, or a run/actor folder",
+    )
+    c.add_argument(
+        "--heatup-rate-limit",
+        type=float,
+        metavar="C_PER_H",
+        help="run the plant under this heat-up-rate limit [°C/h] (the page can change it)",
     )
     c.add_argument(
         "--no-agent",

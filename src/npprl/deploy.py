@@ -16,93 +16,42 @@ import json
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from npprl.envs.reference import check_ramp
-from npprl.registration import ENV_ID
+from npprl.agent import INPUTS, Agent, AgentCard
 
 CARD_KEY = "npprl.card"
-INPUTS = ("observation", "achieved_goal", "desired_goal")
+SQUASHED = "squashed"
+"""The graph output the agent runs: tanh(mean), before the card's rules (which
+``npprl.agent.Agent.act`` applies; the ``action`` output has them built in, for a runtime
+without npprl)."""
 PRETRAINED_DIR = Path(__file__).parent / "agents" / "pretrained"
 
 
-def env_kwargs(card: dict[str, Any]) -> dict[str, Any]:
-    """The keyword arguments of ``gymnasium.make(ENV_ID, ...)`` an actor with this card
-    needs: its observation layout (whether it sees the device positions, and the margin to
-    a heat-up-rate limit; cards from before the latter have no key for it: False)."""
-    return {
-        "observe_devices": bool(card["observe_devices"]),
-        "observe_rate_limit": bool(card.get("observe_rate_limit", False)),
-    }
+class OnnxNetwork:
+    """The network of an exported file, run by onnxruntime (its ``squashed`` output)."""
+
+    def __init__(self, session: Any) -> None:
+        self.session = session
+
+    def squashed(
+        self,
+        observation: NDArray[np.float32],
+        achieved: NDArray[np.float32],
+        desired: NDArray[np.float32],
+        noise: NDArray[np.float32] | None = None,
+    ) -> NDArray[np.float32]:
+        if noise is not None:
+            raise ValueError("an exported actor holds the deterministic action only")
+        arrays = dict(zip(INPUTS, (observation, achieved, desired), strict=True))
+        (out,) = self.session.run([SQUASHED], arrays)
+        return np.asarray(out, dtype=np.float32)
 
 
-def make_env(card: dict[str, Any], **overrides: Any) -> gym.Env[Any, Any]:
-    """The environment the actor with this card acts in; ``overrides`` go to
-    ``gymnasium.make`` too (e.g. ``heatup_rate_limit_c_per_h``)."""
-    import npprl  # noqa: F401  (registers the environments)
-
-    return gym.make(ENV_ID, **{**env_kwargs(card), **overrides})
-
-
-def interlock_of(card: dict[str, Any]) -> bool:
-    """Whether an actor card asks for the cooling interlock (``cooling_interlock``; cards
-    before npprl 0.7 have none: False); anything but true or false is a ValueError."""
-    value = card.get("cooling_interlock", False)
-    if not isinstance(value, bool):
-        raise ValueError(f"cooling_interlock = {value!r}: must be true or false")
-    return value
-
-
-class CardPolicy:
-    """What every npprl actor (torch or ONNX) knows of itself: its card, and so the
-    environment it needs and the observation size it takes."""
-
-    card: dict[str, Any]
-
-    @property
-    def observe_devices(self) -> bool:
-        return bool(env_kwargs(self.card)["observe_devices"])
-
-    @property
-    def observe_rate_limit(self) -> bool:
-        return bool(env_kwargs(self.card)["observe_rate_limit"])
-
-    @property
-    def temperature_ramp(self) -> float | None:
-        """The rate-aware temperature reference the actor ships with (its card's
-        ``temperature_ramp``: the ramp rate as a fraction of a heat-up-rate limit; None:
-        none), which ``npprl evaluate`` applies under a limit (``npprl.envs.reference``)."""
-        value = self.card.get("temperature_ramp")
-        return None if value is None else check_ramp(value)
-
-    @property
-    def cooling_interlock(self) -> bool:
-        """Whether the actor acts through its heater-spray interlock while cooling (its
-        card's ``cooling_interlock``; in the network's PyTorch module and ONNX graph alike,
-        so ``predict`` applies it)."""
-        return interlock_of(self.card)
-
-    def make_env(self, **overrides: Any) -> gym.Env[Any, Any]:
-        """The environment this actor was trained for (``make_env`` of its card)."""
-        return make_env(self.card, **overrides)
-
-    def check_observation(self, size: int, expected: int) -> None:
-        """A ValueError that says how to get the right environment, for the wrong size."""
-        if size != expected:
-            raise ValueError(
-                f"observation of size {size}: this actor was trained on {expected} features; "
-                f"make its environment with make_env() (gymnasium.make({ENV_ID!r}, "
-                + ", ".join(f"{k}={v}" for k, v in env_kwargs(self.card).items())
-                + "))"
-            )
-
-
-class OnnxPolicy(CardPolicy):
-    """``predict(obs, deterministic=True)`` of an exported actor, for a single or a batched
-    Dict observation, as ``npprl.agents.ActorPolicy`` gives it (deterministic only: the
-    file holds the mean action)."""
+class OnnxPolicy(Agent):
+    """The agent of an exported file: ``npprl.agent.Agent`` over onnxruntime's network, with
+    the card the file carries (deterministic only: the file holds the mean action)."""
 
     def __init__(self, path: str | Path, threads: int = 1) -> None:
         try:
@@ -122,31 +71,31 @@ class OnnxPolicy(CardPolicy):
                 str(self.path), options, providers=["CPUExecutionProvider"]
             )
             meta = self.session.get_modelmeta().custom_metadata_map
-            self.card: dict[str, Any] = json.loads(meta[CARD_KEY])
-            env_kwargs(self.card)
+            card = AgentCard.from_dict(json.loads(meta[CARD_KEY]))
         except Exception as exc:  # not ONNX, truncated, or not written by npprl export
             first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else ""
             raise ValueError(
                 f"{self.path}: not an actor written by npprl export ({type(exc).__name__}: {first})"
             ) from None
-        shape = self.session.get_inputs()[0].shape
-        self.observation_dim = int(shape[1])
+        outputs = [o.name for o in self.session.get_outputs()]
+        if SQUASHED not in outputs:
+            raise ValueError(
+                f"{self.path}: written by npprl export before 0.8 (outputs {outputs}, no "
+                f"{SQUASHED!r}): export it again with npprl export"
+            )
+        super().__init__(card, OnnxNetwork(self.session))
+        self.observation_dim = card.observation_dim
 
     def predict(
         self,
-        observation: dict[str, Any],
+        observation: Any,
         state: Any = None,
         episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[NDArray[np.float32], None]:
         if not deterministic:
             raise ValueError("an exported actor holds the deterministic action only")
-        arrays = {k: np.atleast_2d(np.asarray(observation[k], dtype=np.float32)) for k in INPUTS}
-        single = np.asarray(observation["observation"]).ndim == 1
-        self.check_observation(arrays["observation"].shape[-1], self.observation_dim)
-        (action,) = self.session.run(["action"], arrays)
-        out = np.asarray(action, dtype=np.float32)
-        return (out[0] if single else out), None
+        return super().predict(observation, state, episode_start, True)
 
 
 def load_onnx(path: str | Path) -> OnnxPolicy:

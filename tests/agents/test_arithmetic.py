@@ -33,7 +33,7 @@ DATA = Path(__file__).parents[1] / "data" / "actor-arithmetic.json"
 
 def shipped_digests() -> dict[str, str]:
     policy = load_pretrained()
-    obs = fixed_inputs(policy.card["observation_dim"])
+    obs = fixed_inputs(policy.card.observation_dim)
     out = {}
     for b in BATCHES:
         parts = [
@@ -105,7 +105,7 @@ def test_tanh_and_exp_are_float64_values_rounded_once() -> None:
 
 def test_predict_is_the_torch_actor_to_float32_precision() -> None:
     policy = load_pretrained()
-    obs = fixed_inputs(policy.card["observation_dim"])
+    obs = fixed_inputs(policy.card.observation_dim)
     t = [th.as_tensor(obs[k]) for k in ("observation", "achieved_goal", "desired_goal")]
     with th.no_grad():
         torch_action = policy.actor.action(*t).numpy()

@@ -47,7 +47,7 @@ def _columns(actor: ActorPolicy) -> slice:
 def test_the_actor_moves_each_device_gain_of_the_way_from_where_it_is() -> None:
     model = _model()
     actor = _actor(model)
-    assert actor.card["command_gain"] == GAIN and actor.actor.command_gain == GAIN
+    assert actor.card.command_gain == GAIN and actor.actor.command_gain == GAIN
     env = SB3HeatupVecEnv(num_envs=4, observe_devices=True, observe_rate_limit=True)
     obs = env.reset()
     rng = np.random.default_rng(1)
@@ -115,7 +115,7 @@ def test_onnx_file_and_attributions_carry_the_filter(tmp_path: Path) -> None:
     loaded = ActorPolicy.load(tmp_path / "actor")
     assert json.loads((tmp_path / "actor" / "actor.json").read_text())["command_gain"] == GAIN
     runtime = OnnxPolicy(export(loaded, tmp_path / "actor.onnx"))
-    assert runtime.card["command_gain"] == GAIN
+    assert runtime.card.command_gain == GAIN
     env = SB3HeatupVecEnv(num_envs=5, observe_devices=True, observe_rate_limit=True)
     obs = env.reset()
     rng = np.random.default_rng(2)

@@ -57,7 +57,7 @@ def test_cooling_lowers_heater_and_spray_by_their_overlap_and_nothing_else() -> 
 
 def test_the_shipped_agent_carries_it_in_torch_and_onnx_alike(tmp_path: Path) -> None:
     agent = load_pretrained()
-    assert agent.card["cooling_interlock"] is True and agent.cooling_interlock
+    assert agent.card.cooling_interlock is True and agent.cooling_interlock
     assert agent.actor.cooling_interlock
     runtime = load_onnx(export(agent, tmp_path / "actor.onnx"))
     assert runtime.cooling_interlock
@@ -70,8 +70,8 @@ def test_the_shipped_agent_carries_it_in_torch_and_onnx_alike(tmp_path: Path) ->
     }
     ours = agent.predict(obs)[0]
     np.testing.assert_allclose(runtime.predict(obs)[0], ours, rtol=0, atol=ACTION_ATOL)
-    agent.actor.cooling_interlock = False
-    plain = agent.predict(obs)[0]
+    plain = agent.replace(cooling_interlock=False).predict(obs)[0]  # a new agent: this one stays
+    np.testing.assert_array_equal(agent.predict(obs)[0], ours)
     changed = np.abs(plain - ours).max(axis=1) > 0
     assert 0.2 < changed.mean() < 0.8  # the cooling states, where heater and spray overlap
     np.testing.assert_array_equal(plain[:, OTHERS], ours[:, OTHERS])

@@ -14,7 +14,7 @@ from npprl import ENV_ID, cli
 from npprl.agents import load_pretrained
 from npprl.agents.onnx_export import max_difference, to_onnx
 from npprl.agents.pretrained import pretrained_dir
-from npprl.deploy import OnnxPolicy, env_kwargs, load_onnx, load_onnx_pretrained
+from npprl.deploy import OnnxPolicy, load_onnx, load_onnx_pretrained
 from npprl.envs.vector import HeatupVectorEnv
 from tests.tolerances import ACTION_ATOL
 
@@ -27,7 +27,7 @@ def test_cli_export_matches_torch_within_1e_5(
     assert "max |difference|" in capsys.readouterr().out
     agent, runtime = load_pretrained(), load_onnx(out)
     assert runtime.card == agent.card and runtime.observe_devices
-    env = HeatupVectorEnv(num_envs=16, **env_kwargs(agent.card))
+    env = HeatupVectorEnv(num_envs=16, **agent.card.env_kwargs)
     obs, _ = env.reset(seed=123)
     rng = np.random.default_rng(0)
     for _ in range(40):  # states the agent reaches, and states it would not (random actions)
@@ -41,7 +41,7 @@ def test_cli_export_matches_torch_within_1e_5(
 
 
 def test_the_shipped_onnx_files_are_the_shipped_actors() -> None:
-    for name in ("fast", "fast-0.5", "fast-0.4", "fast-noher"):
+    for name in ("fast", "fast-0.5", "fast-0.4"):
         runtime = load_onnx_pretrained(name)
         assert max_difference(load_pretrained(name), runtime.path, envs=4, steps=20) < ACTION_ATOL
     # built from the weights, deterministically: the shipped file is what export writes today

@@ -8,7 +8,6 @@ import torch as th
 from npprl.agents import load_pretrained
 from npprl.agents.pretrained import pretrained_card, pretrained_dir
 from npprl.agents.vec_env import SB3HeatupVecEnv
-from npprl.deploy import env_kwargs
 from npprl.envs.rollout import run_episodes, summarize
 
 SEEDS = [30_000_000 + k for k in range(12)]
@@ -32,7 +31,7 @@ def test_card_says_how_it_was_made() -> None:
 
 def test_predict_single_and_batched() -> None:
     agent = load_pretrained()
-    env = SB3HeatupVecEnv(num_envs=3, **env_kwargs(agent.card))
+    env = SB3HeatupVecEnv(num_envs=3, **agent.card.env_kwargs)
     obs = env.reset()
     batched, _ = agent.predict(obs, deterministic=True)
     single, _ = agent.predict({k: v[1] for k, v in obs.items()}, deterministic=True)
@@ -44,9 +43,7 @@ def test_predict_single_and_batched() -> None:
 def test_beats_a_random_policy_by_a_wide_margin() -> None:
     agent = load_pretrained()
     rng = np.random.default_rng(0)
-    trained = summarize(
-        run_episodes(lambda o: agent.predict(o)[0], SEEDS, **env_kwargs(agent.card))
-    )
+    trained = summarize(run_episodes(lambda o: agent.predict(o)[0], SEEDS, **agent.card.env_kwargs))
     random = summarize(
         run_episodes(
             lambda o: rng.uniform(-1, 1, (len(o["observation"]), 5)).astype(np.float32), SEEDS

@@ -61,7 +61,7 @@ def test_the_card_records_paths_relative_to_the_clone(
     actor = json.loads((target / "actor.json").read_text())
     assert actor["command"] == card["command"]
     # the ONNX file's metadata is the rewritten actor card: no absolute path anywhere
-    assert load_onnx(target / "actor.onnx").card["command"] == card["command"]
+    assert load_onnx(target / "actor.onnx").card.provenance["command"] == card["command"]
     values = json.loads((target / "values.json").read_text())
     assert values["run"] == "sweeps/wide/runs/seed0" and (target / "values.pt").exists()
     for file in ("card.json", "actor.json", "actor.onnx", "values.json"):
@@ -125,7 +125,7 @@ def test_a_command_filter_can_be_built_into_the_shipped_actor(
     [
         (0.0, {}, r"command_gain = 0.0"),
         (0.5, {"command_gain": 0.5}, r"trained with its own command filter \(command_gain = 0.5\)"),
-        (0.5, {"observe_devices": False}, r"command_gain"),
+        (0.5, {"observe_devices": False, "observation_dim": 9}, r"command_gain"),
     ],
 )
 def test_a_bad_ship_command_gain_is_refused_before_anything_is_written(

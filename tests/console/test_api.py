@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
@@ -188,3 +189,49 @@ def test_a_reconnecting_page_gets_only_what_it_lacks(client: TestClient) -> None
     with client.websocket_connect(url) as ws:  # an old epoch: the new trend whole
         first = ws.receive_json()
         assert first["trend_from"] == 0 and first["trend_epoch"] != epoch
+
+
+def test_a_heatup_rate_limit_is_set_shown_refused_out_of_range_and_kept(
+    client: TestClient, session: ConsoleSession
+) -> None:
+    assert _state(client)["heatup_rate_limit_c_per_h"] is None
+    assert client.get("/api/limits").json()["heatup_rate_limit_c_per_h"] == [1.0, 200.0]
+    ok = client.post("/api/rate-limit", json={"heatup_rate_limit_c_per_h": 28.0})
+    assert ok.status_code == 200 and ok.json()["heatup_rate_limit_c_per_h"] == 28.0
+    assert session.core.rate_limits[0] == 28.0 and session.pi.ramp is not None
+    for body, message in [
+        ({"heatup_rate_limit_c_per_h": 500.0}, "heatup_rate_limit_c_per_h = 500.0"),
+        ({"heatup_rate_limit_c_per_h": 0.5}, "[1.0, 200.0]"),
+        ({"heatup_rate_limit_c_per_h": "fast"}, "valid number"),
+        ({}, "Field required"),
+    ]:
+        response = client.post("/api/rate-limit", json=body)
+        assert response.status_code == 422, body
+        assert message in str(response.json()["detail"]), response.json()
+    assert _state(client)["heatup_rate_limit_c_per_h"] == 28.0  # the refusals changed nothing
+    # the next episode keeps it; null lifts it
+    client.post("/api/reset", json={"initial_condition": "paper-30"})
+    assert _state(client)["heatup_rate_limit_c_per_h"] == 28.0
+    assert (
+        client.post("/api/rate-limit", json={"heatup_rate_limit_c_per_h": None}).json()[
+            "heatup_rate_limit_c_per_h"
+        ]
+        is None
+    )
+    assert session.pi.ramp is None and np.isnan(session.core.rate_limits[0])
+    # a scenario that carries a limit sets it
+    state = client.post("/api/scenario", json={"name": "tech-spec-heatup"}).json()
+    assert state["heatup_rate_limit_c_per_h"] == 28.0
+
+
+def test_a_limit_the_last_hour_already_breaks_is_refused(session: ConsoleSession) -> None:
+    session.reset({"pressure_kgcm2": 25.0, "level_pct": 50.0, "temperature_c": 120.0})
+    session.set_target(temperature_c=170.0)
+    session.advance(3600)
+    rise = float(session.core.plant.temperature_rise_last_hour_c[0])
+    assert rise > 2.0
+    with pytest.raises(ValueError, match=f"rose {rise:.1f} °C in the last hour"):
+        session.set_rate_limit(rise / 2)
+    assert session.rate_limit is None
+    session.set_rate_limit(rise + 5.0)
+    assert session.rate_limit == rise + 5.0

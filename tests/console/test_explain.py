@@ -232,7 +232,6 @@ def test_cli_console_loads_the_value_heads_of_the_agent_folder(
 
     folder = tmp_path / "agent"
     agent = tiny_agent()
-    agent.card.update(observation_dim=13, hidden=[16])
     agent.save(folder)
     made: list[ConsoleSession] = []
 

@@ -4,6 +4,7 @@ algorithm with HER."""
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -20,20 +21,15 @@ from npprl.envs.vector import HeatupVectorEnv
 from npprl.protocol import DECISION_S, EPISODE_STEPS
 from npprl.registration import ENV_ID, LEGACY_ENV_ID
 
-NO_RGB_ARRAY = r"render_mode='rgb_array' that is not in the possible render_modes \(\[\]\)"
-"""Gymnasium's warning when SB3 asks for its default mode. It is true, so the tests expect
-it where it is due instead of filtering it out."""
-
 STEADY = {"pressure_kgcm2": 30.0, "level_pct": 50.0, "temperature_c": 120.0, "steady": True}
 
 
 def sb3_make_vec_env(env_id: str, n_envs: int, **kwargs: Any) -> VecEnv:
-    """SB3's ``make_vec_env`` with none of our arguments: one Gymnasium warning per env (the
-    mode SB3 asks for does not exist), and no other warning."""
-    with pytest.warns(UserWarning, match=NO_RGB_ARRAY) as warned:
-        venv = make_vec_env(env_id, n_envs=n_envs, **kwargs)
-    assert len(warned) == n_envs
-    return venv
+    """SB3's ``make_vec_env`` with none of our arguments (it asks for "rgb_array", which the
+    environment declares): no warning at all."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        return make_vec_env(env_id, n_envs=n_envs, **kwargs)
 
 
 @pytest.mark.parametrize("env_id", [ENV_ID, LEGACY_ENV_ID])
@@ -56,15 +52,31 @@ def test_gym_make_runs_a_whole_episode(env_id: str) -> None:
     assert steps == EPISODE_STEPS and info["time_s"] == EPISODE_STEPS * DECISION_S
 
 
-def test_gym_make_refuses_a_render_mode_the_env_lacks() -> None:
-    assert gym.make(ENV_ID, render_mode=None).render_mode is None  # and no warning
+def test_gym_make_renders_the_operating_record_and_refuses_other_modes() -> None:
+    quiet = gym.make(ENV_ID, render_mode=None)  # and no warning
+    quiet.reset(seed=0)
+    assert quiet.render() is None
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert isinstance(first, np.ndarray) and first.dtype == np.uint8 and first.shape[2] == 3
+    for _ in range(30):
+        env.step(env.action_space.sample())
+    later = env.render()
+    assert later.shape == first.shape and not np.array_equal(later, first)
+    assert env.metadata["render_fps"] > 0
+    frames = gym.make_vec(ENV_ID, num_envs=2, render_mode="rgb_array")
+    frames.reset(seed=0)
+    assert len(frames.render()) == 2
     with (
-        pytest.warns(UserWarning, match=NO_RGB_ARRAY),
-        pytest.raises(TypeError, match="does not render"),
+        pytest.warns(UserWarning, match="not in the possible render_modes"),  # Gymnasium's
+        pytest.raises(TypeError, match="renders \\['rgb_array'\\]"),
     ):
-        gym.make(ENV_ID, render_mode="rgb_array")
-    with pytest.raises(TypeError, match="does not render"):
-        gym.make_vec(ENV_ID, num_envs=2, render_mode="rgb_array")
+        gym.make(ENV_ID, render_mode="ansi")
+    with pytest.raises(TypeError, match="renders"):
+        gym.make_vec(ENV_ID, num_envs=2, render_mode="ansi")
+    with pytest.raises(TypeError, match="renders"):  # gym.make would wrap it (HumanRendering)
+        HeatupEnv(render_mode="human")
 
 
 def test_gym_make_vec_batches_by_default_and_equals_the_sync_vector_env() -> None:
@@ -88,7 +100,7 @@ def test_gym_make_vec_batches_by_default_and_equals_the_sync_vector_env() -> Non
 
 def test_sb3_make_vec_env_as_called_by_default_gives_the_same_episodes() -> None:
     venv = sb3_make_vec_env(ENV_ID, 2, seed=7)
-    assert isinstance(venv, DummyVecEnv) and venv.get_attr("render_mode") == [None, None]
+    assert isinstance(venv, DummyVecEnv) and venv.get_attr("render_mode") == ["rgb_array"] * 2
     singles = [gym.make(ENV_ID) for _ in range(2)]
     expected = [env.reset(seed=7 + i)[0] for i, env in enumerate(singles)]
     obs = first = venv.reset()

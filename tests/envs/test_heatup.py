@@ -364,7 +364,7 @@ def test_bad_constructor_arguments_are_refused() -> None:
         HeatupEnv(observe_devices="yes")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="target range"):
         HeatupEnv(target_ranges={"level_pct": (60.0, 20.0)})
-    with pytest.raises(TypeError, match="render_mode = 'human': this environment does not"):
+    with pytest.raises(TypeError, match="render_mode = 'human': this environment renders"):
         HeatupEnv(render_mode="human")  # type: ignore[arg-type]
     assert HeatupEnv(render_mode=None).render_mode is None
 

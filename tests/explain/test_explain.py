@@ -106,7 +106,7 @@ def test_value_heads_sum_to_the_total_and_survive_a_save(
         vs.ValueSplit.load(tmp_path)
     meta = json.loads((tmp_path / "values.json").read_text())
     (tmp_path / "values.json").write_text(json.dumps({**meta, "hidden": [10**9, 10**9]}))
-    with pytest.raises(ValueError, match=r"hidden width 1000000000: allowed integers 1..4096"):
+    with pytest.raises(ValueError, match=r"hidden width = 1000000000: allowed integers 1..4096"):
         vs.ValueSplit.load(tmp_path)  # refused before anything is allocated
 
 

@@ -1,13 +1,15 @@
 """A trained actor on its own: small, loadable without SB3, weights loaded safely.
 
 Files: ``actor.pt`` (a state dict, read with ``torch.load(weights_only=True)``) and
-``actor.json`` (the architecture). ``predict`` follows SB3's signature and acts in
-``npprl.inference``'s fixed-order arithmetic: the same action, bit for bit, on every CPU
-and at every batch size (PyTorch's own matrix products are not; ``GoalActor.action`` keeps
-them, differentiable, for the explanations)."""
+``actor.json`` (the card, ``npprl.agent.AgentCard``). ``ActorPolicy`` is an
+``npprl.agent.Agent`` whose network acts in ``npprl.inference``'s fixed-order arithmetic: the
+same action, bit for bit, on every CPU and at every batch size (PyTorch's own matrix products
+are not). ``GoalActor.action`` is its differentiable twin in PyTorch's arithmetic, with the
+card's interlock and command filter, for the explanations (tested equal to ``Agent.act``)."""
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 from typing import Any
@@ -18,10 +20,8 @@ from numpy.typing import NDArray
 from torch import nn
 
 from npprl import inference
-from npprl.deploy import CardPolicy, env_kwargs, interlock_of
-from npprl.envs.core import HeatupConfig
-from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY, TOLERANCE, check_gain
-from npprl.envs.reference import check_ramp
+from npprl.agent import COOLING_BAND_C, Agent, AgentCard
+from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY, TOLERANCE
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
 DEVIATION_CLIP = 10.0
@@ -37,26 +37,6 @@ def goal_features(
     return th.cat([obs, achieved, desired, deviation / 5.0], dim=1)
 
 
-MAX_OBSERVATION_DIM = 256
-MAX_LAYERS = 8
-MAX_WIDTH = 4096
-
-
-def check_architecture(observation_dim: Any, hidden: Any) -> tuple[int, list[int]]:
-    """``observation_dim`` and ``hidden`` of a card, checked before anything is allocated: a
-    card asking for a network of absurd size is refused, naming the value and the range."""
-    if isinstance(observation_dim, bool) or not isinstance(observation_dim, int):
-        raise ValueError(f"observation_dim = {observation_dim!r}: must be an integer")
-    if not 1 <= observation_dim <= MAX_OBSERVATION_DIM:
-        raise ValueError(f"observation_dim = {observation_dim}: allowed 1..{MAX_OBSERVATION_DIM}")
-    if not isinstance(hidden, list) or not 1 <= len(hidden) <= MAX_LAYERS:
-        raise ValueError(f"hidden = {hidden!r}: must be a list of 1..{MAX_LAYERS} layer widths")
-    for width in hidden:
-        if isinstance(width, bool) or not isinstance(width, int) or not 1 <= width <= MAX_WIDTH:
-            raise ValueError(f"hidden width {width!r}: allowed integers 1..{MAX_WIDTH}")
-    return observation_dim, list(hidden)
-
-
 def goal_mlp(observation_dim: int, hidden: list[int]) -> tuple[nn.Sequential, int]:
     """The hidden layers (Linear + ReLU) over the goal features of ``observation_dim``
     observation features, and the width of the last."""
@@ -66,24 +46,6 @@ def goal_mlp(observation_dim: int, hidden: list[int]) -> tuple[nn.Sequential, in
         layers += [nn.Linear(width, size), nn.ReLU()]
         width = size
     return nn.Sequential(*layers), width
-
-
-def command_of(card: dict[str, Any]) -> tuple[float, int | None]:
-    """(command gain, first device-position column of the observation) of an actor card:
-    (1.0, None) for an actor without a command filter (cards before npprl 0.6 have no
-    ``command_gain``). A gain outside ``GAIN_RANGE``, or one below 1 on an actor that does
-    not observe its devices, is a ValueError naming it."""
-    gain = check_gain(card.get("command_gain", 1.0), name="command_gain")
-    if gain == 1.0:
-        return 1.0, None
-    column = HeatupConfig(**env_kwargs(card)).device_column
-    check_gain(gain, column is not None, "command_gain")
-    return gain, column
-
-
-COOLING_BAND_C = float(TOLERANCE[2])
-"""How far [°C] the temperature goal must be below the measured temperature for the cooling
-interlock to act: the temperature objective's band."""
 
 
 class GoalActor(nn.Module):
@@ -165,26 +127,29 @@ class GoalActor(nn.Module):
             mean = mean + noise * log_std.exp()
         return self.rules(th.tanh(mean), obs, achieved, desired)
 
-    def act(
+    def squashed(
         self,
-        obs: th.Tensor,
-        achieved: th.Tensor,
-        desired: th.Tensor,
+        obs: NDArray[np.float32],
+        achieved: NDArray[np.float32],
+        desired: NDArray[np.float32],
         noise: NDArray[np.float32] | None = None,
-    ) -> th.Tensor:
-        """``action`` in ``npprl.inference``'s fixed-order arithmetic: each row's action
-        depends on its inputs and the weights alone (not on the CPU, the BLAS or the rows
-        beside it); within float32 rounding of ``action``."""
+    ) -> NDArray[np.float32]:
+        """tanh(mean) (with ``noise``: tanh(mean + noise x std)) in ``npprl.inference``'s
+        fixed-order arithmetic, before any rule: each row depends on its inputs and the
+        weights alone (not on the CPU, the BLAS or the rows beside it); within float32
+        rounding of ``action``'s. ``npprl.agent.Agent.act`` applies the rules to it."""
         hidden, mu, log_std = self.inference_layers()
         with th.no_grad():
-            latent = inference.mlp(self.features(obs, achieved, desired).numpy(), hidden)
-            mean = inference.dense(latent, *mu, False)
-            if noise is not None:
-                log_sd = inference.dense(latent, *log_std, False)
-                sd = inference.exp(np.clip(log_sd, LOG_STD_MIN, LOG_STD_MAX))
-                mean = mean + noise.astype(np.float32) * sd
-            squashed = th.from_numpy(inference.tanh(mean))
-            return self.rules(squashed, obs, achieved, desired)
+            x = self.features(
+                *(th.from_numpy(np.ascontiguousarray(v)) for v in (obs, achieved, desired))
+            )
+            latent = inference.mlp(x.numpy(), hidden)
+        mean = inference.dense(latent, *mu, False)
+        if noise is not None:
+            log_sd = inference.dense(latent, *log_std, False)
+            sd = inference.exp(np.clip(log_sd, LOG_STD_MIN, LOG_STD_MAX))
+            mean = mean + noise.astype(np.float32) * sd
+        return inference.tanh(mean)
 
     def inference_layers(
         self,
@@ -243,59 +208,51 @@ def load_state(module: nn.Module, path: Path, what: str) -> None:
         raise ValueError(f"{path}: not {what} ({type(exc).__name__}: {first})") from None
 
 
-class ActorPolicy(CardPolicy):
-    """``predict(obs, deterministic=True)`` for a single or a batched Dict observation."""
+class ActorPolicy(Agent):
+    """The agent of an ``actor.pt`` and its card: ``npprl.agent.Agent`` over this actor's
+    fixed-order network; ``actor`` is its PyTorch twin (the same card's rules)."""
 
-    def __init__(self, actor: GoalActor, card: dict[str, Any]) -> None:
-        self.actor = actor.eval()
-        self.card = card
-        self._rng = np.random.default_rng(int(card.get("seed", 0)))
+    def __init__(self, actor: GoalActor, card: AgentCard | dict[str, Any]) -> None:
+        """``card``: an ``AgentCard``, or its JSON form, where the architecture may be left
+        out (it is the actor's); either must fit the actor."""
+        first = next((m for m in actor.latent if isinstance(m, nn.Linear)), actor.mu)
+        dim = first.in_features - EXTRA_FEATURES
+        hidden = tuple(m.out_features for m in actor.latent if isinstance(m, nn.Linear))
+        if not isinstance(card, AgentCard):
+            card = AgentCard.from_dict({"observation_dim": dim, "hidden": hidden, **card})
+        if (card.observation_dim, card.hidden) != (dim, hidden):
+            raise ValueError(
+                f"a card for observation_dim = {card.observation_dim}, hidden = "
+                f"{list(card.hidden)}: the actor has {dim}, {list(hidden)}"
+            )
+        super().__init__(card, actor.eval())
+        self.actor = actor
+        self._rebuilt()
 
-    def predict(
-        self,
-        observation: dict[str, Any],
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], None]:
-        obs = np.asarray(observation["observation"], dtype=np.float32)
-        single = obs.ndim == 1
-        first = self.actor.latent[0]
-        assert isinstance(first, nn.Linear)
-        self.check_observation(obs.shape[-1], first.in_features - EXTRA_FEATURES)
-        tensors = [
-            th.as_tensor(np.atleast_2d(np.asarray(observation[k], dtype=np.float32)))
-            for k in ("observation", "achieved_goal", "desired_goal")
-        ]
-        noise = None
-        if not deterministic:
-            shape = (tensors[0].shape[0], self.actor.mu.out_features)
-            noise = self._rng.standard_normal(shape).astype(np.float32)
-        obs_t, achieved, desired = tensors
-        out = self.actor.act(obs_t, achieved, desired, noise=noise).numpy().astype(np.float32)
-        return (out[0] if single else out), None
+    def _rebuilt(self) -> None:
+        """The PyTorch twin with this card's rules (its weights shared with the network)."""
+        twin = copy.copy(self.network)
+        assert isinstance(twin, GoalActor)
+        twin.command_gain = self.card.command_gain
+        twin.device_column = self.card.device_column if twin.command_gain < 1.0 else None
+        twin.cooling_interlock = self.card.cooling_interlock
+        self.actor = twin
 
     def save(self, directory: str | Path) -> None:
-        save_module(directory, "actor", self.actor, self.card)
+        save_module(directory, "actor", self.actor, self.card.to_dict())
 
     @classmethod
     def load(cls, directory: str | Path) -> ActorPolicy:
-        """Read ``actor.json`` and ``actor.pt``; anything else than an architecture and a
-        state dict of tensors is refused with a ValueError (never unpickled)."""
+        """Read ``actor.json`` and ``actor.pt``; anything else than a card and a state dict
+        of tensors is refused with a ValueError (never unpickled)."""
         directory = Path(directory)
         try:
-            card = json.loads((directory / "actor.json").read_text())
-            observation_dim, hidden = check_architecture(card["observation_dim"], card["hidden"])
-            env_kwargs(card)
-            command = command_of(card)
-            interlock = interlock_of(card)
-            if card.get("temperature_ramp") is not None:
-                check_ramp(card["temperature_ramp"])
+            card = AgentCard.from_dict(json.loads((directory / "actor.json").read_text()))
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
                 f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"
             ) from None
-        actor = GoalActor(observation_dim, hidden, 5, *command, cooling_interlock=interlock)
+        actor = GoalActor(card.observation_dim, list(card.hidden), 5)
         load_state(
             actor, directory / "actor.pt", "the weights of the actor that actor.json describes"
         )
@@ -306,7 +263,7 @@ class ActorPolicy(CardPolicy):
         """Copy the weights of an SB3 SAC actor built with GoalDeviationExtractor."""
         sb3_actor = model.policy.actor
         hidden = [m.out_features for m in sb3_actor.latent_pi if isinstance(m, nn.Linear)]
-        obs_dim = sb3_actor.features_extractor.features_dim - 9
-        actor = GoalActor(obs_dim, hidden, 5, *command_of(card), interlock_of(card))
+        obs_dim = sb3_actor.features_extractor.features_dim - EXTRA_FEATURES
+        actor = GoalActor(obs_dim, hidden, 5)
         actor.load_sb3(model.policy.state_dict())
         return cls(actor, {**card, "observation_dim": obs_dim, "hidden": hidden})

@@ -9,7 +9,10 @@ about it depends on a torch exporter's version): the goal-deviation features of
 action ``predict(obs, deterministic=True)`` gives. Inputs ``observation`` (N, d),
 ``achieved_goal`` (N, 3) and ``desired_goal`` (N, 3), float32, any batch size N; output
 ``action`` (N, 5) in [-1, 1] (after the agent's cooling interlock and command filter, for an
-actor that has them).
+actor that has them: for a runtime without npprl) and ``squashed`` (N, 5), tanh of the mean
+before any rule, which ``npprl.deploy`` runs and ``npprl.agent.Agent.act`` applies the card's
+rules to, as for the PyTorch actor (the temperature ramp among them, which needs the
+environment's heat-up-rate limit and so cannot be in the graph).
 The actor's card (``actor.json``) rides along as metadata (``npprl.card``), so the file alone
 says which environment it needs; ``npprl.deploy`` runs it with onnxruntime. Needs the
 ``onnx`` extra (``pip install -e ".[onnx]"``).
@@ -24,8 +27,9 @@ from typing import Any
 import numpy as np
 from torch import nn
 
-from npprl.agents.actor import COOLING_BAND_C, DEVIATION_CLIP, EXTRA_FEATURES, ActorPolicy
-from npprl.deploy import CARD_KEY, INPUTS, env_kwargs
+from npprl.agent import COOLING_BAND_C, INPUTS
+from npprl.agents.actor import DEVIATION_CLIP, EXTRA_FEATURES, ActorPolicy
+from npprl.deploy import CARD_KEY, SQUASHED
 from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY
 
 OPSET = 17
@@ -81,11 +85,11 @@ def to_onnx(policy: ActorPolicy) -> Any:
             x = f"x{j + 1}"
     gain = actor.command_gain
     filtering = actor.device_column is not None and gain < 1.0
+    nodes.append(helper.make_node("Tanh", ["mean"], [SQUASHED]))
     if not filtering and not actor.cooling_interlock:
-        nodes.append(helper.make_node("Tanh", ["mean"], [OUTPUT]))
+        nodes.append(helper.make_node("Identity", [SQUASHED], [OUTPUT]))
     else:
-        nodes.append(helper.make_node("Tanh", ["mean"], ["asked"]))
-        asked = "asked"
+        asked = SQUASHED
         inits += [
             numpy_helper.from_array(np.array(1.0, f32), "one"),
             numpy_helper.from_array(np.array(-1.0, f32), "minus_one"),
@@ -152,7 +156,10 @@ def to_onnx(policy: ActorPolicy) -> Any:
         helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", width])
         for name, width in zip(INPUTS, (obs_dim, 3, 3), strict=True)
     ]
-    outputs = [helper.make_tensor_value_info(OUTPUT, TensorProto.FLOAT, ["batch", 5])]
+    outputs = [
+        helper.make_tensor_value_info(name, TensorProto.FLOAT, ["batch", 5])
+        for name in (OUTPUT, SQUASHED)
+    ]
     graph = helper.make_graph(nodes, "npprl_actor", inputs, outputs, inits)
     model = helper.make_model(
         graph,
@@ -163,7 +170,7 @@ def to_onnx(policy: ActorPolicy) -> Any:
         + ("" if not filtering else f", through its command filter (gain {gain})"),
     )
     model.ir_version = 8  # readable by onnxruntime >= 1.10
-    helper.set_model_props(model, {CARD_KEY: json.dumps(policy.card, sort_keys=True)})
+    helper.set_model_props(model, {CARD_KEY: json.dumps(policy.card.to_dict(), sort_keys=True)})
     onnx.checker.check_model(model, full_check=True)
     return model
 
@@ -188,7 +195,7 @@ def max_difference(
     from npprl.envs.vector import HeatupVectorEnv
 
     runtime = OnnxPolicy(path)
-    env = HeatupVectorEnv(num_envs=envs, **env_kwargs(policy.card))
+    env = HeatupVectorEnv(num_envs=envs, **policy.card.env_kwargs)
     obs, _ = env.reset(seed=0)
     worst = 0.0
     for _ in range(steps):

@@ -41,9 +41,9 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from npprl.agents.actor import ActorPolicy, command_of
+from npprl.agent import AgentCard
+from npprl.agents.actor import ActorPolicy
 from npprl.agents.onnx_export import export
-from npprl.envs.reference import check_ramp
 from npprl.registration import ENV_ID
 
 PACKAGE_DIR = Path(__file__).parent / "pretrained"
@@ -83,20 +83,20 @@ def ship(
     ):
         if not required.exists():
             raise FileNotFoundError(f"{required} missing: is {run} a finished npprl train run?")
-    actor_card = json.loads((actor / "actor.json").read_text())
+    agent_card = AgentCard.from_dict(json.loads((actor / "actor.json").read_text()))
     if command_gain is not None:
-        trained, _ = command_of(actor_card)
-        if trained != 1.0:
+        if agent_card.command_gain != 1.0:
             raise ValueError(
                 f"--command-gain {command_gain}: {run} was trained with its own command filter "
-                f"(command_gain = {trained}), which it ships with; a second one is refused"
+                f"(command_gain = {agent_card.command_gain}), which it ships with; a second "
+                "one is refused"
             )
-        actor_card["command_gain"] = command_gain
-        command_of(actor_card)  # the gain's range, and the device positions it needs
+        agent_card = agent_card.replace(command_gain=command_gain)
     if temperature_ramp is not None:
-        actor_card["temperature_ramp"] = check_ramp(temperature_ramp)
+        agent_card = agent_card.replace(temperature_ramp=temperature_ramp)
     if cooling_interlock:
-        actor_card["cooling_interlock"] = True
+        agent_card = agent_card.replace(cooling_interlock=True)
+    actor_card = agent_card.to_dict()
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
     shutil.copy2(actor / "actor.pt", target / "actor.pt")

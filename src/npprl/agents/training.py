@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 import npprl
 from npprl.agents import checkpoints, smoothness
-from npprl.agents.actor import ActorPolicy, command_of
+from npprl.agents.actor import ActorPolicy
 from npprl.agents.buffers import (
     NpprlHerReplayBuffer,
     PaperHerReplayBuffer,
@@ -195,7 +195,9 @@ def evaluate_model(model: SAC, seeds: list[int], preset: TrainPreset) -> dict[st
     """Deterministic episodes of the preset's task (paper-heatup's distribution for
     'paper') at the given seeds, observed as the preset's agent observes."""
 
-    gain, column = command_of(actor_card(preset))
+    gain = preset.command_gain
+    column = HeatupConfig(observe_devices=preset.observe_devices).device_column
+    column = column if gain < 1.0 else None
 
     def controller(obs: dict[str, np.ndarray]) -> np.ndarray:
         action, _ = model.predict(obs, deterministic=True)

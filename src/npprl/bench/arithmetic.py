@@ -124,7 +124,7 @@ def actions_here() -> dict[str, Any]:
 def _observation_dim() -> int:
     from npprl.agents.pretrained import load_pretrained
 
-    return int(load_pretrained().card["observation_dim"])
+    return load_pretrained().card.observation_dim
 
 
 def actions_table(settings: list[str]) -> dict[str, dict[str, Any]]:

@@ -29,6 +29,7 @@ from npprl.console.session import (
     Speed,
 )
 from npprl.envs import mdp, scenarios
+from npprl.envs.core import RATE_LIMIT_RANGE_C_PER_H
 from npprl.plant import DEVICES, SNAPSHOTS
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT, PT_LOWER, PT_UPPER
 from npprl.plant.plant import SnapshotName
@@ -66,6 +67,16 @@ class ManualIn(Strict):
 
 class ShieldIn(Strict):
     on: bool
+
+
+class RateLimitIn(Strict):
+    """Checked by the session, so that a refusal names the value and what is allowed."""
+
+    heatup_rate_limit_c_per_h: Finite | None = Field(
+        description="[°C/h], allowed range [{}, {}]; null: no limit".format(
+            *RATE_LIMIT_RANGE_C_PER_H
+        )
+    )
 
 
 class SpeedIn(Strict):
@@ -278,6 +289,7 @@ def create_app(
             "snapshots": list(SNAPSHOTS),
             "scenarios": {n: s.description for n, s in scenarios.SCENARIOS.items()},
             "speeds": list(SPEEDS),
+            "heatup_rate_limit_c_per_h": list(RATE_LIMIT_RANGE_C_PER_H),
         }
 
     @app.get("/api/allowed-pressure")
@@ -307,6 +319,12 @@ def create_app(
     async def shield(body: ShieldIn, _: Controller) -> dict[str, Any]:
         """Turn the safety shield on or off (needs the control lease, and is audited)."""
         return await act(lambda: session.set_shield(body.on))
+
+    @app.post("/api/rate-limit")
+    async def rate_limit(body: RateLimitIn, _: Controller) -> dict[str, Any]:
+        """Run under a heat-up-rate limit from now on (null: none); every controller,
+        the shield and the agent's temperature ramp act under it."""
+        return await act(lambda: session.set_rate_limit(body.heatup_rate_limit_c_per_h))
 
     @app.post("/api/manual")
     async def manual(body: ManualIn, _: Controller) -> dict[str, Any]:

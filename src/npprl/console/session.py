@@ -21,7 +21,13 @@ from npprl.baselines.pi import PIController
 from npprl.control.mpc import MPCController
 from npprl.control.shield import Shield, shield_for
 from npprl.envs import mdp, scenarios
-from npprl.envs.core import AGENT_STEP_S, TRACE_COLUMNS, HeatupConfig, HeatupCore
+from npprl.envs.core import (
+    AGENT_STEP_S,
+    RATE_LIMIT_RANGE_C_PER_H,
+    TRACE_COLUMNS,
+    HeatupConfig,
+    HeatupCore,
+)
 from npprl.envs.records import trace_csv
 from npprl.explain import attribute
 from npprl.explain import counterfactual as what_if_futures
@@ -107,6 +113,14 @@ def _finite(value: Any) -> Any:
     return value
 
 
+def _checked_limit(value: float | None) -> float | None:
+    """A heat-up-rate limit as a float in RATE_LIMIT_RANGE_C_PER_H (None: none), or a
+    ValueError naming it and the range."""
+    if value is None:
+        return None
+    return mdp.number_in("heatup_rate_limit_c_per_h", value, *RATE_LIMIT_RANGE_C_PER_H)
+
+
 class ConflictError(Exception):
     """A command that does not apply in the session's current state (HTTP 409)."""
 
@@ -168,13 +182,17 @@ class ConsoleSession:
         workdir: Path | None = None,
         record_limit_bytes: int = RECORD_LIMIT_BYTES,
         values: ValueSplit | None = None,
+        heatup_rate_limit_c_per_h: float | None = None,
     ) -> None:
         """``workdir`` holds the record (and the server's audit log); by default a private
         temporary folder, removed with the session. ``values`` (the agent's value heads)
-        adds the expected return by objective to the explanation."""
+        adds the expected return by objective to the explanation.
+        ``heatup_rate_limit_c_per_h``: the heat-up-rate limit the plant runs under (None:
+        none) until the operator or a scenario sets another (``set_rate_limit``); the PI,
+        the MPC, the shield and the agent (its temperature ramp) all act under it."""
         if values is not None and agent is None:
             raise ValueError("value heads given without an agent: load the agent they belong to")
-        self.agent = agent
+        self.rate_limit = _checked_limit(heatup_rate_limit_c_per_h)
         self.values = values
         self._explained: tuple[bytes, dict[str, Any]] | None = None
         if workdir is None:
@@ -191,7 +209,9 @@ class ConsoleSession:
         self.core = HeatupCore(
             1, HeatupConfig(observe_devices=True, observe_rate_limit=rate_margin)
         )
-        self.pi = PIController()
+        # the agent bound to this plant: it reads the limit from it, as in evaluation
+        self.agent = None if agent is None else agent.fork(self.core)
+        self.pi = PIController(None, self.rate_limit)
         self.mpc = MPCController()
         self.mpc.bind(self.core)
         self.lock = FairLock()
@@ -222,7 +242,11 @@ class ConsoleSession:
         """Start again from a snapshot or an explicit state. A state that already breaks a
         limit is refused unless ``allow_violation`` (then the plant starts stopped)."""
         with self.lock:
-            options: dict[str, Any] = {"initial_condition": initial_condition, **(extra or {})}
+            options: dict[str, Any] = {
+                "initial_condition": initial_condition,
+                "heatup_rate_limit_c_per_h": self.rate_limit,
+                **(extra or {}),
+            }
             if target is not None:
                 options["target"] = dict(target)
             given = [
@@ -245,6 +269,7 @@ class ConsoleSession:
                 self.core.plant.set_state(backup)
                 raise
             self.seed += 1
+            self._limit_set(options["heatup_rate_limit_c_per_h"])
             self.pi.reset()
             self.mpc.reset()
             self.setpoints = self.core.plant.devices[0].copy()
@@ -290,6 +315,31 @@ class ConsoleSession:
     def set_target(self, **target: float) -> None:
         with self.lock:
             self.core.set_target(0, **target)
+
+    def set_rate_limit(self, limit_c_per_h: float | None) -> None:
+        """Run under a heat-up-rate limit [°C/h] from now on (None: none), and in the
+        episodes after this one. A limit the last hour's rise already exceeds is refused:
+        it would be broken the moment it is set."""
+        value = _checked_limit(limit_c_per_h)
+        with self.lock:
+            rise = float(self.core.plant.temperature_rise_last_hour_c[0])
+            if value is not None and rise > value:
+                raise ValueError(
+                    f"heatup_rate_limit_c_per_h = {value}: the RCS temperature rose "
+                    f"{rise:.1f} °C in the last hour, so the limit would be broken at once"
+                )
+            self._limit_set(value)
+            self.shield_log.append(
+                {"time_s": float(self.core.plant.time_s[0]), "heatup_rate_limit_c_per_h": value}
+            )
+
+    def _limit_set(self, value: float | None) -> None:
+        """The limit the plant, the PI and the shield run under (the agent and the MPC read
+        it from the plant)."""
+        self.rate_limit = value
+        self.core.rate_limits[0] = np.nan if value is None else value
+        self.pi = PIController(None, value)
+        self.shield = self._new_shield()
 
     def set_mode(self, mode: str) -> None:
         if mode not in MODES:
@@ -385,13 +435,11 @@ class ConsoleSession:
 
     def _decide(self) -> None:
         obs = self.core.observation()
-        if self.mode == "agent" and self.agent is not None:
-            action = self.agent.predict(obs, deterministic=True)[0][0]
+        controller = {"agent": self.agent, "pi": self.pi, "mpc": self.mpc}.get(self.mode)
+        if controller is not None:
+            # in float64, as the environment's step turns actions into setpoints
+            action = np.asarray(controller(obs)[0], dtype=np.float64)
             self.setpoints = mdp.setpoints_from_actions(action)
-        elif self.mode == "pi":
-            self.setpoints = mdp.setpoints_from_actions(self.pi(obs)[0])
-        elif self.mode == "mpc":
-            self.setpoints = mdp.setpoints_from_actions(self.mpc(obs)[0])
         else:
             self.setpoints = self.manual.copy()
         self.setpoints = self._shielded(self.setpoints)
@@ -400,14 +448,14 @@ class ConsoleSession:
     # ------------------------------------------------------------------------- shield
     def _init_shield(self) -> None:
         """Every controller (agent, PI, manual) is shielded unless the operator turns it off."""
-        self.shield: Shield = self._new_shield()
+        self.shield = self._new_shield()
         self.shield_on = True
         self.shield_last: dict[str, Any] | None = None
         self.shield_log: list[dict[str, Any]] = []
         self.time_to_limit_s: dict[str, float | None] = {}
 
     def _new_shield(self) -> Shield:
-        return shield_for(self.core.config.heatup_rate_limit_c_per_h)
+        return shield_for(self.rate_limit)
 
     def _shield_reset(self) -> None:
         self.shield_last = None
@@ -531,6 +579,14 @@ class ConsoleSession:
         )
         return out
 
+    def _agent_goal_c(self) -> float | None:
+        """The temperature goal the agent is given now (its ramp under a limit; None: no
+        agent)."""
+        if self.agent is None:
+            return None
+        goal = self.agent.inputs(self.core.observation())["desired_goal"]
+        return float(mdp.denormalize_goal(goal)[0, 2])
+
     # ------------------------------------------------------------------------ reading
     def _row(self) -> np.ndarray:
         row: np.ndarray = self.core.trace_rows()[0]
@@ -563,6 +619,8 @@ class ConsoleSession:
                 "violation": info["violation"],
                 "stopped": self.stopped,
                 "heatup_rate_c_per_h": info["heatup_rate_c_per_h"],
+                "heatup_rate_limit_c_per_h": self.rate_limit,
+                "agent_temperature_goal_c": self._agent_goal_c(),
                 "mode": self.mode,
                 "agent_available": self.agent is not None,
                 "speed": self.speed,

@@ -10,22 +10,27 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from npprl.envs import mdp
+from npprl.envs import mdp, render
 from npprl.envs.core import HeatupConfig, HeatupCore
 from npprl.plant import DEVICES, PlantParams
 
+RENDER_MODES = ["rgb_array"]
+"""What the environments render: the operating record so far (``npprl.envs.render``)."""
+RENDER_FPS = 4
+"""Frames per second a video of the frames plays at (one frame per 60-s decision)."""
 
-def refuse_render_mode(render_mode: object) -> None:
-    """Gymnasium's way for an environment that does not render: ``render_modes`` is empty
-    and ``render_mode`` stays None. Any other mode is refused with a TypeError, as for an
-    argument the environment does not have: the error on which SB3's ``make_vec_env``, which
-    asks for "rgb_array" by default, retries without one."""
-    if render_mode is not None:
+
+def check_render_mode(render_mode: object) -> str | None:
+    """``render_mode`` if it is None or one of RENDER_MODES; any other is refused with a
+    TypeError, as for an argument the environment does not have ('human': the operator
+    console shows the plant live)."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
         raise TypeError(
-            f"render_mode = {render_mode!r}: this environment does not render "
-            "(metadata['render_modes'] is empty; the operator console shows the plant); "
-            "pass no render_mode, or None"
+            f"render_mode = {render_mode!r}: this environment renders {RENDER_MODES} (the "
+            "operating record so far) or nothing (None); the operator console shows the "
+            "plant live"
         )
+    return render_mode
 
 
 def observation_space(config: HeatupConfig) -> spaces.Dict:
@@ -139,8 +144,9 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     (Eq. 10 minus ``info["device_cost"]``: 2 per stroke of setpoint change, 0.5 per device
     reversing, times ``device_cost_weight``, 0–100, plus ``heat_spray_cost`` (0–20) times
     the lesser of the heater and spray setpoints).
-    The environment does not render (``metadata["render_modes"]`` is empty, see the operator
-    console): ``render_mode`` may only be None, another mode raises a TypeError.
+    ``render_mode="rgb_array"``: ``render()`` gives the operating record so far as an image
+    (P, V and T at every decision against their targets and bands, ``npprl.envs.render``);
+    None: nothing (another mode raises a TypeError; the operator console shows the plant).
 
     ``reset(options=...)``: ``initial_condition`` ("paper-90" | "paper-50" | "paper-30" |
     {pressure_kgcm2, level_pct, temperature_c, devices?, steady?}), ``target``
@@ -156,14 +162,14 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     * v0: first version (still registered: the npprl 0.1 plant, backup banks always on).
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}  # noqa: RUF012
 
     def __init__(
         self,
         observe_devices: bool = False,
         target_ranges: dict[str, tuple[float, float]] | None = None,
         plant_params: PlantParams | dict[str, Any] | None = None,
-        render_mode: None = None,
+        render_mode: str | None = None,
         heatup_rate_limit_c_per_h: float | None = None,
         task: str = "paper",
         reward: str = "paper",
@@ -171,8 +177,8 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         device_cost_weight: float = 1.0,
         heat_spray_cost: float = 0.0,
     ) -> None:
-        refuse_render_mode(render_mode)
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
+        self._seen: list[NDArray[np.float64]] = []
         self.config = make_config(
             observe_devices,
             target_ranges,
@@ -194,7 +200,23 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
         super().reset(seed=seed)
         self.core.reset_one(0, self.np_random, options)
         obs = self._obs()
+        self._seen = []
+        self._remember()
         return obs, self.core.infos()[0]
+
+    def _remember(self) -> None:
+        """P, V, T, their targets and the violation code now, for ``render``."""
+        if self.render_mode is not None:
+            now = self.core.now()
+            self._seen.append(np.concatenate([now.values[0], self.core.targets[0], now.code[:1]]))
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """The operating record so far as an (H, W, 3) image (``render_mode="rgb_array"``);
+        None without a render mode."""
+        if self.render_mode is None:
+            return None
+        seen = np.array(self._seen).reshape(-1, 7)
+        return render.frame(seen[:, :3], seen[:, 3:6], bool(seen[-1:, 6].any()))
 
     def step(
         self, action: ArrayLike
@@ -206,6 +228,7 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
                 f"value in [-1, 1] per device {DEVICES}"
             )
         result = self.core.step(a[None])
+        self._remember()
         obs = {k: v[0] for k, v in result.reading.observation().items()}
         info = result.reading.infos()[0]
         return obs, float(result.reward[0]), bool(result.terminated[0]), False, info

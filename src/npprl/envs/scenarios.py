@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from npprl.envs.mdp import TargetSampler
+from npprl.plant.limits import TECH_SPEC_HEATUP_RATE_C_PER_H
 
 COOLDOWN_START = {"pressure_kgcm2": 33.0, "level_pct": 80.0, "temperature_c": 160.0, "steady": True}
 COOLDOWN_TARGET = {"pressure_kgcm2": 25.0, "level_pct": 50.0, "temperature_c": 100.0}
@@ -39,6 +40,10 @@ def _table1(rng: np.random.Generator) -> dict[str, Any]:
         pressure_kgcm2=(30.0, 45.0), level_pct=(50.0, 50.0), temperature_c=(171.0, 176.0)
     )
     return {"target": sampler.sample(rng)}
+
+
+def _tech_spec_heatup(rng: np.random.Generator) -> dict[str, Any]:
+    return {**_table1(rng), "heatup_rate_limit_c_per_h": TECH_SPEC_HEATUP_RATE_C_PER_H}
 
 
 def _cooldown_a(rng: np.random.Generator) -> dict[str, Any]:
@@ -78,6 +83,12 @@ SCENARIOS: dict[str, Scenario] = {
             "paper snapshot; target the paper's Table 1 final condition "
             "(P 30–45 kg/cm², V 50%, T 171–176 °C)",
             _table1,
+        ),
+        Scenario(
+            "tech-spec-heatup",
+            "as table1, under the technical specifications' heat-up-rate limit "
+            f"({TECH_SPEC_HEATUP_RATE_C_PER_H:g} °C/h over any hour)",
+            _tech_spec_heatup,
         ),
         Scenario(
             "cooldown-a",

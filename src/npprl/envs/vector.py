@@ -21,13 +21,15 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
-from npprl.envs import mdp
+from npprl.envs import mdp, render
 from npprl.envs.core import HeatupCore, StepResult
 from npprl.envs.heatup import (
     ACTION_SPACE,
+    RENDER_FPS,
+    RENDER_MODES,
+    check_render_mode,
     make_config,
     observation_space,
-    refuse_render_mode,
 )
 from npprl.plant import PlantParams
 from npprl.protocol import EPISODE_STEPS
@@ -114,7 +116,8 @@ class HeatupVectorEnv(
     autoreset). Arguments as ``HeatupEnv``, plus ``num_envs`` and ``max_episode_steps``."""
 
     metadata: dict[str, Any] = {  # noqa: RUF012
-        "render_modes": [],
+        "render_modes": RENDER_MODES,
+        "render_fps": RENDER_FPS,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
@@ -125,7 +128,7 @@ class HeatupVectorEnv(
         observe_devices: bool = False,
         target_ranges: dict[str, tuple[float, float]] | None = None,
         plant_params: PlantParams | dict[str, Any] | None = None,
-        render_mode: None = None,
+        render_mode: str | None = None,
         heatup_rate_limit_c_per_h: float | None = None,
         task: str = "paper",
         reward: str = "paper",
@@ -133,8 +136,7 @@ class HeatupVectorEnv(
         device_cost_weight: float = 1.0,
         heat_spray_cost: float = 0.0,
     ) -> None:
-        refuse_render_mode(render_mode)
-        self.render_mode = render_mode
+        self.render_mode = check_render_mode(render_mode)
         self._batch = HeatupBatch(
             num_envs,
             max_episode_steps,
@@ -154,6 +156,7 @@ class HeatupVectorEnv(
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._seen: list[list[NDArray[np.float64]]] = [[] for _ in range(num_envs)]
 
     @property
     def batch(self) -> HeatupBatch:
@@ -176,7 +179,9 @@ class HeatupVectorEnv(
         for i in range(self.num_envs):
             if mask is None or mask[i]:
                 self._batch.reset_env(i, seeds[i], env_options)
+                self._seen[i] = []
         self._autoreset[:] = False
+        self._remember()
         obs = self.core.observation()
         return obs, _stack(self.core.infos())
 
@@ -193,12 +198,33 @@ class HeatupVectorEnv(
         reward, terminated, truncated = result.reward, result.terminated, result.truncated
         for i in np.flatnonzero(self._autoreset):
             self._batch.reset_env(int(i), None, None)
+            self._seen[int(i)] = []
+        self._remember()
         reward[self._autoreset] = 0.0
         terminated[self._autoreset] = False
         truncated[self._autoreset] = False
         self._autoreset = terminated | truncated
         obs = self.core.observation()
         return obs, reward, terminated, truncated, _stack(self.core.infos())
+
+    def _remember(self) -> None:
+        """Each env's P, V, T, targets and violation code now, for ``render``."""
+        if self.render_mode is not None:
+            now = self.core.now()
+            rows = np.column_stack([now.values, self.core.targets, now.code])
+            for i in range(self.num_envs):
+                self._seen[i].append(rows[i])
+
+    def render(self) -> tuple[NDArray[np.uint8], ...] | None:
+        """Each env's operating record of its episode so far (``render_mode="rgb_array"``,
+        as ``HeatupEnv.render``); None without a render mode."""
+        if self.render_mode is None:
+            return None
+        frames = []
+        for seen in self._seen:
+            a = np.array(seen).reshape(-1, 7)
+            frames.append(render.frame(a[:, :3], a[:, 3:6], bool(a[-1:, 6].any())))
+        return tuple(frames)
 
     def compute_reward(
         self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any = None

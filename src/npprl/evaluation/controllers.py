@@ -6,17 +6,19 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.agent import Agent
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.checkpoints import read_policy
 from npprl.agents.pretrained import PRETRAINED, load_pretrained
 from npprl.baselines.pi import PIController, PIGains
 from npprl.control.mpc import MPCController, MPCSettings
 from npprl.envs.mdp import FEATURES, actions_from_setpoints
-from npprl.envs.reference import check_ramp, ramped
+from npprl.envs.reference import check_ramp
 from npprl.envs.rollout import Controller
 
 NAMES = ("pretrained", "pi", "mpc", "random", "hold")
@@ -36,32 +38,31 @@ class ControllerSpec:
 
 
 def _actor(
-    policy: ActorPolicy,
+    agent: Agent,
     name: str,
     heatup_rate_limit_c_per_h: float | None = None,
     temperature_ramp: float | None = None,
     cooling_interlock: bool | None = None,
 ) -> ControllerSpec:
-    if cooling_interlock is not None:  # this policy was loaded for this spec alone
-        policy.actor.cooling_interlock = cooling_interlock
-        policy.card["cooling_interlock"] = cooling_interlock
-    interlock = policy.actor.cooling_interlock
-
-    def act(obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:
-        return policy.predict(obs, deterministic=True)[0]
-
-    fraction = policy.temperature_ramp if temperature_ramp is None else temperature_ramp
-    if not fraction or heatup_rate_limit_c_per_h is None:
-        return ControllerSpec(
-            name, act, policy.observe_devices, policy.observe_rate_limit, None, interlock
-        )
+    """The agent as a controller, its card's rules changed by ``temperature_ramp`` (0: no
+    ramp) and ``cooling_interlock`` where given. It reads the episodes' heat-up-rate limit
+    from the batch it is bound to (``run_episodes`` binds it); ``heatup_rate_limit_c_per_h``
+    only says whether the spec reports a ramp."""
+    changes: dict[str, Any] = {}
+    if temperature_ramp is not None:
+        changes["temperature_ramp"] = temperature_ramp or None
+    if cooling_interlock is not None:
+        changes["cooling_interlock"] = cooling_interlock
+    if changes:
+        agent = agent.replace(**changes)
+    ramp = None if heatup_rate_limit_c_per_h is None else agent.temperature_ramp
     return ControllerSpec(
         name,
-        ramped(act, fraction, heatup_rate_limit_c_per_h),
-        policy.observe_devices,
-        policy.observe_rate_limit,
-        fraction,
-        interlock,
+        agent,
+        agent.observe_devices,
+        agent.observe_rate_limit,
+        ramp,
+        agent.cooling_interlock,
     )
 
 
@@ -166,4 +167,4 @@ def checkpoint_actor(
         raise ValueError(
             f"{run}/checkpoints/{checkpoint}.pt: its actor does not fit {run}/actor ({exc})"
         ) from None
-    return ActorPolicy(actor, {**best.card, "checkpoint": checkpoint})
+    return ActorPolicy(actor, best.card.replace(checkpoint=checkpoint))

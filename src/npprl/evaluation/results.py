@@ -7,8 +7,9 @@ Controllers: the shipped agent (``pretrained``), the tuned PI, the MPC, random. 
 ``--controllers`` / ``--suites`` only those cells are run again and the others are kept
 from the existing results.json (same seed and episode count); results.json is written after
 every cell, so an interrupted run keeps the cells it finished. (npprl 0.1 also
-showed SAC without HER, ``pretrained:fast-noher``; that agent was trained on the 0.1 plant
-and is not in the 0.2 tables: the HER ablation belongs to a seed sweep.) Episodes of
+showed SAC without HER, ``pretrained:fast-noher``; that agent was trained on the 0.1 plant,
+is not in the tables since 0.2 and no longer ships since 0.8: the HER ablation belongs to a
+seed sweep (npprl sweep).) Episodes of
 suite s use seeds 20,000,000 + k (never seen in training, validation, testing or PI
 tuning). ``--run`` adds the training curves of that run folder.
 """

@@ -38,10 +38,10 @@ import numpy as np
 import torch as th
 from numpy.typing import NDArray
 
+from npprl.agent import AgentCard
 from npprl.agents.actor import ActorPolicy
-from npprl.deploy import env_kwargs, interlock_of
 from npprl.envs import mdp
-from npprl.envs.core import DEVICE_FEATURES, HeatupConfig
+from npprl.envs.core import DEVICE_FEATURES
 from npprl.plant import DEFAULT_DEVICES, DEVICES
 
 CURRENT = ("pressure", "level", "temperature")
@@ -67,27 +67,26 @@ DEFAULT_STEPS = 256
 (the shipped npprl 0.4 agent at 256: median 0.0008–0.0026, worst 0.030–0.044; explain.md)."""
 
 
-def observation_names(card: dict[str, Any]) -> tuple[str, ...]:
+def observation_names(card: AgentCard) -> tuple[str, ...]:
     """Names of the ``observation`` features an actor with this card takes, in order."""
-    return HeatupConfig(**env_kwargs(card)).observation_names
+    return card.env_config.observation_names
 
 
-def input_names(card: dict[str, Any]) -> tuple[str, ...]:
+def input_names(card: AgentCard) -> tuple[str, ...]:
     """The attributed inputs: the observation features, current P/V/T, deviations, and the
     cooling interlock for an actor that has one."""
-    interlock = (INTERLOCK_INPUT,) if interlock_of(card) else ()
+    interlock = (INTERLOCK_INPUT,) if card.cooling_interlock else ()
     return (*observation_names(card), *CURRENT, *DEVIATIONS, *interlock)
 
 
-def baseline(card: dict[str, Any]) -> dict[str, NDArray[np.float32]]:
+def baseline(card: AgentCard) -> dict[str, NDArray[np.float32]]:
     """The documented baseline observation (module docstring) for an actor with this card."""
     state = np.array([REFERENCE_STATE])
     features = mdp.features(state, state, np.zeros(1))[0].astype(np.float64)
-    observed = env_kwargs(card)
     extra: list[float] = []
-    if observed["observe_devices"]:
+    if card.observe_devices:
         extra += list(DEFAULT_DEVICES)
-    if observed["observe_rate_limit"]:
+    if card.observe_rate_limit:
         extra.append(mdp.RATE_MARGIN_CLIP)
     goal = mdp.normalize_goal(state)[0]
     return {
@@ -138,14 +137,14 @@ def _inputs(observation: dict[str, Any]) -> tuple[th.Tensor, th.Tensor, th.Tenso
 def attribute(
     policy: ActorPolicy, observation: dict[str, Any], steps: int = DEFAULT_STEPS
 ) -> Attribution:
-    """Attributions of the deterministic actions for a single or a batched observation."""
+    """Attributions of the deterministic actions for a single or a batched observation, as
+    the agent is given it (``Agent.inputs``: its temperature goal ramped, when it is bound
+    to plants under a heat-up-rate limit)."""
     from captum.attr import IntegratedGradients
 
     if not isinstance(steps, int) or steps < 2:
         raise ValueError(f"steps = {steps!r}: need an integer >= 2")
-    policy.check_observation(
-        np.asarray(observation["observation"]).shape[-1], len(observation_names(policy.card))
-    )
+    observation = policy.inputs(observation)
     actor = copy.deepcopy(policy.actor).double()  # in float64: the agent's own is untouched
     interlock = actor.cooling_interlock
     actor.cooling_interlock = False  # the gradients' part; the interlock's share is added
@@ -165,7 +164,7 @@ def attribute(
         )
         values[:, j] = th.cat([p.detach() for p in parts], dim=1).numpy()
         delta[:, j] = conv.detach().abs().numpy()
-    names = input_names({**policy.card, "cooling_interlock": interlock})
+    names = input_names(policy.card)
     with th.no_grad():
         acts = action(*inputs).numpy()
         base_acts = action(*(t[:1] for t in base)).numpy()[0]

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from npprl.agent import Agent
 from npprl.control.shield import Shield
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
@@ -97,6 +98,8 @@ def counterfactual(
         raise ValueError(f"minutes = {minutes!r}: allowed range is [1, 360]")
     j = DEVICES.index(device)
     futures = core.branches(index, len(BRANCHES))
+    if isinstance(policy, Agent):  # each future continues the agent's ramp from now
+        policy = policy.fork(futures, index)
     held_at = float(core.plant.devices[index, j])
     n = minutes * 60 // DECISION_S
     values = np.empty((2, n + 1, 3))

@@ -25,15 +25,14 @@ import torch as th
 from numpy.typing import NDArray
 from torch import nn
 
+from npprl.agent import check_architecture
 from npprl.agents.actor import (
     ActorPolicy,
-    check_architecture,
     goal_features,
     goal_mlp,
     load_state,
     save_module,
 )
-from npprl.deploy import env_kwargs
 from npprl.envs import mdp
 from npprl.envs.vector import HeatupVectorEnv
 from npprl.protocol import EPISODE_STEPS
@@ -88,7 +87,7 @@ def rollouts(
     discounted return of every head from it."""
     env = HeatupVectorEnv(
         num_envs=len(seeds), task=task, reward=reward, max_episode_steps=EPISODE_STEPS,
-        **env_kwargs(policy.card),
+        **policy.card.env_kwargs,
     )  # fmt: skip
     batch = env.batch
     for i, seed in enumerate(seeds):
@@ -100,6 +99,7 @@ def rollouts(
     ended_by_violation = np.zeros(n, dtype=bool)
     active = np.ones(n, dtype=bool)
     obs = batch.core.observation()
+    policy = policy.fork(batch.core)  # under a limit, its ramp on these plants
     for t in range(steps):
         obs_log.append({k: v.copy() for k, v in obs.items()})
         alive[t] = active

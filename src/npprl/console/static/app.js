@@ -89,6 +89,11 @@ function apply(state, incremental) {
   window.consoleState = Object.assign({}, state, { trend_points: trend.length });
   $("time").textContent = `${(state.time_s / 3600).toFixed(2)} h`;
   $("rate").textContent = `${state.heatup_rate_c_per_h.toFixed(1)} °C/h`;
+  const limit = state.heatup_rate_limit_c_per_h;
+  $("rate-limit").textContent = limit === null ? "no limit" : `(limit ${limit} °C/h over the last hour)`;
+  const goal = state.agent_temperature_goal_c;
+  $("agent-goal").textContent = goal === null ? "" : `agent's temperature goal now: ${goal.toFixed(1)} °C` +
+    (limit === null ? "" : " (its ramp under the limit)");
   $("met").textContent = "met: " + ["pressure", "level", "temperature"]
     .map((o) => `${o} ${state.objectives_met[o] ? "✔" : "✘"}`).join("  ");
   const v = $("violation");
@@ -429,6 +434,12 @@ async function init() {
   $("reset-state").addEventListener("click", () => command("/api/reset", { initial_condition: {
     pressure_kgcm2: Number($("s-p").value), level_pct: Number($("s-v").value),
     temperature_c: Number($("s-t").value), steady: $("s-steady").checked } }, "reset").then(connect));
+  $("limit-value").placeholder = `none (${limits.heatup_rate_limit_c_per_h[0]}–${limits.heatup_rate_limit_c_per_h[1]})`;
+  $("set-limit").addEventListener("click", () => {
+    const v = $("limit-value").value.trim();
+    command("/api/rate-limit", { heatup_rate_limit_c_per_h: isNaN(Number(v)) || v === "" ? v : Number(v) }, `heat-up-rate limit ${v} °C/h`);
+  });
+  $("no-limit").addEventListener("click", () => command("/api/rate-limit", { heatup_rate_limit_c_per_h: null }, "no heat-up-rate limit"));
   $("load-scenario").addEventListener("click", () => command("/api/scenario", { name: $("scenario").value }, "scenario loaded").then(connect));
   $("download").href = `/api/record.csv?token=${encodeURIComponent(TOKEN)}`;
   connect();
