@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
 from collections.abc import Callable
 from dataclasses import fields, replace
@@ -14,24 +13,6 @@ from typing import Any, Literal, NoReturn, get_args, get_origin, get_type_hints
 
 from npprl.files import existing_parent, unwritable_file
 from npprl.protocol import EVALUATION_SEED
-
-RUN_FILES = {
-    "config.toml",
-    "progress.csv",
-    "validation.csv",
-    "eval.json",
-    "model.zip",
-    "report.html",
-    "checkpoints",
-    "actor",
-    "tensorboard",
-    "evaluation",
-}
-"""What ``npprl train`` (and ``npprl report``, ``make train``'s evaluation) write into a run
-folder: all --overwrite removes."""
-CHECKPOINT_FILES = {"last.pt", "best.pt", "replay_buffer.npz", "state.json"}
-OLD_CHECKPOINT_FILES = {"last.zip", "best.zip", "replay_buffer.pkl"}  # older npprl
-CONFIG_HEADER = "# written by npprl train"
 
 
 class CliError(Exception):
@@ -97,59 +78,12 @@ def clear_run_folder(out: Path) -> None:
             f"--overwrite {out}: refusing to remove {resolved} (the root, home or current "
             "folder, or one above it)"
         )
-    if not out.is_dir():
-        raise CliError(f"--overwrite {out}: not a folder")
-    entries = {e.name for e in out.iterdir()}
-    if not entries:
-        return
-    config = out / "config.toml"
-    if not config.is_file() or not config.read_text(errors="replace").startswith(CONFIG_HEADER):
-        raise CliError(
-            f"--overwrite {out}: not an npprl run folder (no config.toml written by npprl "
-            "train); not removing it"
-        )
-    folders = {"checkpoints", "actor", "tensorboard", "evaluation"}
-    foreign = sorted(entries - RUN_FILES)
-    foreign += sorted(  # a folder where npprl writes a file, or a file where it makes folders
-        name
-        for name in entries & RUN_FILES
-        if (out / name).is_dir() != (name in folders) and not (out / name).is_symlink()
-    )
-    checkpoints = out / "checkpoints"
-    if checkpoints.is_dir():
-        foreign += [
-            f"checkpoints/{e.name}"
-            for e in checkpoints.iterdir()
-            if e.is_dir()
-            or (e.name not in CHECKPOINT_FILES | OLD_CHECKPOINT_FILES and ".tmp" not in e.name)
-        ]
-    actor = out / "actor"
-    if actor.is_dir():
-        foreign += [
-            f"actor/{e.name}"
-            for e in actor.iterdir()
-            if e.is_dir() or e.name not in ("actor.pt", "actor.json")
-        ]
-    evaluation = out / "evaluation"
-    if evaluation.is_dir():
-        foreign += [
-            f"evaluation/{e.name}"
-            for e in evaluation.iterdir()
-            if not (e.is_file() and e.suffix in (".json", ".csv"))
-        ]
-    tensorboard = out / "tensorboard"
-    if tensorboard.is_dir():
-        foreign += [
-            f"tensorboard/{e.relative_to(tensorboard)}"
-            for e in tensorboard.rglob("*")
-            if e.is_file() and not e.name.startswith("events.out.tfevents.")
-        ]
-    if foreign:
-        raise CliError(
-            f"--overwrite {out}: holds files npprl did not write ({', '.join(foreign[:5])}"
-            f"{', ...' if len(foreign) > 5 else ''}); not removing it"
-        )
-    shutil.rmtree(out)
+    from npprl.agents.run_folder import clear
+
+    try:
+        clear(out)
+    except ValueError as exc:
+        raise CliError(f"--overwrite {exc}") from None
 
 
 PRESET_FLAG_ALIASES = {"total_timesteps": ("--timesteps",)}
@@ -202,6 +136,7 @@ def _train(args: argparse.Namespace) -> int:
     import torch as th
 
     from npprl.agents import presets
+    from npprl.agents.run_folder import RunFolder
     from npprl.agents.training import train
 
     th.set_num_threads(args.threads)
@@ -239,7 +174,7 @@ def _train(args: argparse.Namespace) -> int:
         return 2
     if result["interrupted"]:
         print(
-            f"interrupted at {result['timesteps']:,} steps; saved to {out / 'checkpoints'}"
+            f"interrupted at {result['timesteps']:,} steps; saved to {RunFolder(out).checkpoints}"
             f" (continue with --resume)"
         )
         return 130
@@ -409,13 +344,13 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from npprl.agents.actor import ActorPolicy
     from npprl.agents.pretrained import PRETRAINED, pretrained_dir
-    from npprl.evaluation.controllers import actor_dir
+    from npprl.agents.run_folder import actor_folder
 
     try:
         if args.source == "pretrained" or args.source.startswith("pretrained:"):
             folder = pretrained_dir(args.source.partition(":")[2] or PRETRAINED)
         else:
-            folder = actor_dir(Path(args.source))
+            folder = actor_folder(Path(args.source))
         policy = ActorPolicy.load(folder)
         _writable_file(args.onnx, "--onnx")
         from npprl.agents import onnx_export as ox
@@ -472,7 +407,9 @@ def _fit_values(args: argparse.Namespace) -> int:
         print(f"npprl fit-values: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(split.meta, indent=2))
-    print(f"wrote {args.run / 'actor' / 'values.json'} and values.pt")
+    from npprl.agents.run_folder import RunFolder
+
+    print(f"wrote {RunFolder(args.run).values_card} and its weights")
     return 0
 
 
@@ -502,9 +439,9 @@ def _console(args: argparse.Namespace) -> int:
 
     from npprl.agents.actor import ActorPolicy
     from npprl.agents.pretrained import pretrained_dir
+    from npprl.agents.run_folder import VALUES_CARD, actor_folder
     from npprl.console.server import create_app
     from npprl.console.session import ConsoleSession
-    from npprl.evaluation.controllers import actor_dir
     from npprl.explain.values import ValueSplit
 
     agent = None
@@ -514,14 +451,14 @@ def _console(args: argparse.Namespace) -> int:
         folder = None
         if args.controller not in ("pi", "mpc", "manual"):
             pretrained = args.controller == "pretrained"
-            folder = pretrained_dir() if pretrained else actor_dir(Path(args.controller))
+            folder = pretrained_dir() if pretrained else actor_folder(Path(args.controller))
             mode = "agent"
         elif args.agent:
             folder = pretrained_dir()
         if folder is not None:
             agent = ActorPolicy.load(folder)
             # the agent's value heads, when its folder has them: the expected-return split
-            values = ValueSplit.load(folder) if (folder / "values.json").exists() else None
+            values = ValueSplit.load(folder) if (folder / VALUES_CARD).exists() else None
     except (FileNotFoundError, ValueError) as exc:
         print(f"npprl console: {exc}", file=sys.stderr)
         return 2

@@ -21,7 +21,7 @@ import torch as th
 
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.checkpoints import read_policy
-from npprl.evaluation.controllers import checkpoint_actor
+from npprl.agents.run_folder import RunFolder, checkpoint_actor
 from tests.agents.helpers import TINY, files, npprl_cli
 
 SRC = Path(__file__).parents[2] / "src"
@@ -72,7 +72,7 @@ def test_tiny_run_writes_the_whole_run_folder(tmp_path: Path) -> None:
     env = gym.make("npprl/Heatup-v1", observe_devices=True, observe_rate_limit=True)
     obs = {k: np.asarray(v)[None] for k, v in env.reset(seed=1)[0].items()}
     shipped = ActorPolicy.load(out / "actor").predict(obs)[0]
-    assert np.array_equal(checkpoint_actor(out, "best").predict(obs)[0], shipped)
+    assert np.array_equal(checkpoint_actor(RunFolder(out), "best").predict(obs)[0], shipped)
     drift_json = tmp_path / "drift.json"
     drift = subprocess.run(
         [sys.executable, "-m", "npprl.evaluation.drift", str(out), "--episodes", "3",

@@ -102,9 +102,10 @@ def test_run_wall_time_counts_each_second_once(tmp_path: Path) -> None:
     """Regression: checkpoints store the running wall time; it must not be added again."""
     import time
 
-    from npprl.agents.training import RunContext, RunDir, RunState
+    from npprl.agents.run_folder import RunFolder
+    from npprl.agents.training import RunContext, RunState
 
-    ctx = RunContext(RunDir(tmp_path), FAST, RunState(wall_s=100.0))
+    ctx = RunContext(RunFolder(tmp_path), FAST, RunState(wall_s=100.0))
     ctx.update(wall_s=500.0)  # what a checkpoint writes
     time.sleep(0.01)
     assert 100.0 < ctx.elapsed() < 101.0

@@ -21,6 +21,7 @@ from torch import nn
 
 from npprl import inference
 from npprl.agent import COOLING_BAND_C, Agent, AgentCard
+from npprl.agents.run_folder import ACTOR_CARD, ACTOR_WEIGHTS
 from npprl.envs.mdp import GOAL_HALF_RANGE, HEATER, SPRAY, TOLERANCE
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's bounds for SAC
@@ -239,7 +240,8 @@ class ActorPolicy(Agent):
         self.actor = twin
 
     def save(self, directory: str | Path) -> None:
-        save_module(directory, "actor", self.actor, self.card.to_dict())
+        """``actor.pt`` and ``actor.json`` in ``directory`` (an actor folder)."""
+        save_module(directory, Path(ACTOR_WEIGHTS).stem, self.actor, self.card.to_dict())
 
     @classmethod
     def load(cls, directory: str | Path) -> ActorPolicy:
@@ -247,14 +249,16 @@ class ActorPolicy(Agent):
         of tensors is refused with a ValueError (never unpickled)."""
         directory = Path(directory)
         try:
-            card = AgentCard.from_dict(json.loads((directory / "actor.json").read_text()))
+            card = AgentCard.from_dict(json.loads((directory / ACTOR_CARD).read_text()))
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             raise ValueError(
-                f"{directory / 'actor.json'}: not an npprl actor card ({type(exc).__name__}: {exc})"
+                f"{directory / ACTOR_CARD}: not an npprl actor card ({type(exc).__name__}: {exc})"
             ) from None
         actor = GoalActor(card.observation_dim, list(card.hidden), 5)
         load_state(
-            actor, directory / "actor.pt", "the weights of the actor that actor.json describes"
+            actor,
+            directory / ACTOR_WEIGHTS,
+            f"the weights of the actor that {ACTOR_CARD} describes",
         )
         return cls(actor, card)
 

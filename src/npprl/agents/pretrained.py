@@ -8,13 +8,14 @@ from pathlib import Path
 from typing import Any
 
 from npprl.agents.actor import ActorPolicy
+from npprl.agents.run_folder import is_actor_folder
 
 PRETRAINED = "fast"
 
 
 def pretrained_dir(name: str = PRETRAINED) -> Path:
     path = Path(str(resources.files("npprl.agents") / "pretrained" / name))
-    if not (path / "actor.pt").exists():
+    if not is_actor_folder(path):
         raise FileNotFoundError(f"no pretrained agent {name!r} in the package ({path})")
     return path
 

@@ -44,6 +44,13 @@ from typing import Any
 from npprl.agent import AgentCard
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.onnx_export import export
+from npprl.agents.run_folder import (
+    ACTOR_CARD,
+    ACTOR_WEIGHTS,
+    VALUES_CARD,
+    VALUES_WEIGHTS,
+    RunFolder,
+)
 from npprl.registration import ENV_ID
 
 PACKAGE_DIR = Path(__file__).parent / "pretrained"
@@ -74,16 +81,10 @@ def ship(
     ``temperature_ramp``, its temperature reference, with ``cooling_interlock``, its
     heater-spray interlock while cooling (module doc)."""
     base = Path.cwd() if base is None else base
-    actor = run / "actor"
-    for required in (
-        actor / "actor.pt",
-        actor / "actor.json",
-        run / "eval.json",
-        run / "config.toml",
-    ):
-        if not required.exists():
-            raise FileNotFoundError(f"{required} missing: is {run} a finished npprl train run?")
-    agent_card = AgentCard.from_dict(json.loads((actor / "actor.json").read_text()))
+    folder = RunFolder(run)
+    actor = folder.actor
+    folder.require(actor / ACTOR_WEIGHTS, folder.actor_card, folder.eval_json, folder.config)
+    agent_card = AgentCard.from_dict(json.loads(folder.actor_card.read_text()))
     if command_gain is not None:
         if agent_card.command_gain != 1.0:
             raise ValueError(
@@ -99,18 +100,18 @@ def ship(
     actor_card = agent_card.to_dict()
     target = PACKAGE_DIR / name
     target.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(actor / "actor.pt", target / "actor.pt")
-    _write_json(actor_card, target / "actor.json", "command", base)
+    shutil.copy2(actor / ACTOR_WEIGHTS, target / ACTOR_WEIGHTS)
+    _write_json(actor_card, target / ACTOR_CARD, "command", base)
     export(ActorPolicy.load(target), target / "actor.onnx")
-    for file in ("values.json", "values.pt"):  # the value split (npprl fit-values), if fitted
+    for file in (VALUES_CARD, VALUES_WEIGHTS):  # the value split (npprl fit-values), if fitted
         if not (actor / file).exists():  # never leave another agent's split beside this one
             (target / file).unlink(missing_ok=True)
-        elif file == "values.json":  # it names the run it was fitted on
+        elif file == VALUES_CARD:  # it names the run it was fitted on
             _write_json(json.loads((actor / file).read_text()), target / file, "run", base)
         else:
             shutil.copy2(actor / file, target / file)
-    evaluation: dict[str, Any] = json.loads((run / "eval.json").read_text())
-    with (run / "config.toml").open("rb") as fh:
+    evaluation = folder.read_eval()
+    with folder.config.open("rb") as fh:
         config = tomllib.load(fh)
     card = {
         "name": name,

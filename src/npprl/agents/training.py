@@ -39,6 +39,7 @@ from npprl.agents.buffers import (
 )
 from npprl.agents.networks import GoalDeviationExtractor, TwoChannelSACPolicy
 from npprl.agents.presets import TrainPreset
+from npprl.agents.run_folder import CONFIG_HEADER, RunFolder
 from npprl.agents.sac import NpprlSAC
 from npprl.agents.shielded import ExecutedActionSAC
 from npprl.agents.smoothness import RememberingDictReplayBuffer
@@ -65,39 +66,6 @@ PROGRESS_COLUMNS = (
     "is_success",
     "violation",
 )
-
-
-@dataclass(frozen=True)
-class RunDir:
-    root: Path
-
-    @property
-    def checkpoints(self) -> Path:
-        return self.root / "checkpoints"
-
-    @property
-    def last(self) -> Path:
-        return self.checkpoints / "last.pt"
-
-    @property
-    def best(self) -> Path:
-        return self.checkpoints / "best.pt"
-
-    @property
-    def buffer(self) -> Path:
-        return self.checkpoints / "replay_buffer.npz"
-
-    @property
-    def progress(self) -> Path:
-        return self.root / "progress.csv"
-
-    @property
-    def validation(self) -> Path:
-        return self.root / "validation.csv"
-
-    @property
-    def state(self) -> Path:
-        return self.checkpoints / "state.json"
 
 
 def _graceful_sigint(stop: StopOnRequest) -> Any:
@@ -262,7 +230,7 @@ class RunContext:
     """What the callbacks of one training session share: the run folder, the preset, the
     run state (replaced, never mutated) and the session's wall clock."""
 
-    def __init__(self, run: RunDir, preset: TrainPreset, state: RunState) -> None:
+    def __init__(self, run: RunFolder, preset: TrainPreset, state: RunState) -> None:
         self.run = run
         self.preset = preset
         self.state = state
@@ -454,7 +422,7 @@ def _config_toml(
     preset: TrainPreset, seed: int, command: list[str], init_from: Path | None = None
 ) -> str:
     lines = [
-        "# written by npprl train; rerun the command below to repeat this run",
+        f"{CONFIG_HEADER}; rerun the command below to repeat this run",
         f"command = {json.dumps(' '.join(command))}",
         f"seed = {seed}",
         *([f"init_from = {json.dumps(str(init_from))}"] if init_from else []),
@@ -486,7 +454,7 @@ def init_checkpoint(source: Path) -> Path:
     """The weights-only checkpoint ``--init-from`` starts from: a run folder's best validated
     one (``RUN/checkpoints/best.pt``), or a ``.pt`` checkpoint named directly."""
     source = Path(source)
-    path = source / "checkpoints" / "best.pt" if source.is_dir() else source
+    path = RunFolder(source).best if source.is_dir() else source
     if not path.is_file():
         raise FileNotFoundError(
             f"--init-from {source}: no checkpoint at {path} (give a run folder or a .pt file)"
@@ -499,7 +467,7 @@ def carry_buffer(model: SAC, preset: TrainPreset, source: Path) -> None:
     into ``model``'s, with its device costs reweighed to ``preset.device_cost_weight`` and
     its heat-and-spray costs made ``preset.heat_spray_cost``'s."""
     root = source.parent.parent
-    path, config = root / "checkpoints" / "replay_buffer.npz", root / "config.toml"
+    path, config = RunFolder(root).buffer, RunFolder(root).config
     if not path.is_file() or not config.is_file():
         raise FileNotFoundError(f"--init-buffer: {root} has no replay buffer and config.toml")
     saved = TrainPreset.from_toml(config)
@@ -558,7 +526,7 @@ def prepare(
     if init_buffer and init_from is None:
         raise ValueError("--init-buffer needs --init-from")
     source = init_checkpoint(init_from) if init_from is not None else None
-    run = RunDir(Path(out))
+    run = RunFolder(Path(out))
     if run.root.exists() and any(run.root.iterdir()) and not resume:
         raise FileExistsError(
             f"run folder {run.root} is not empty: pass --resume to continue "
@@ -587,7 +555,7 @@ def prepare(
     env: VecEnv = ShieldedVecEnv(plants) if preset.shield else plants
     state = RunState()
     if resume:
-        saved = TrainPreset.from_toml(run.root / "config.toml")
+        saved = TrainPreset.from_toml(run.config)
         if saved.replace(total_timesteps=preset.total_timesteps) != preset:
             raise ValueError(
                 f"--resume: {run.root} was trained with a different preset "
@@ -600,15 +568,15 @@ def prepare(
             raise ValueError(f"--resume: {run.state} unreadable ({exc})") from None
         except ValueError as exc:
             raise ValueError(f"--resume: {run.state}: {exc}") from None
-        model = build_model(preset, env, seed, run.root / "tensorboard")
+        model = build_model(preset, env, seed, run.tensorboard)
         checkpoints.load_model(model, run.last)
-        if "init_from" in tomllib.loads((run.root / "config.toml").read_text()):
+        if "init_from" in tomllib.loads(run.config.read_text()):
             model.policy_warm_up = True  # a fine-tune's refill, too, comes from its policy
         if state.buffer_saved and run.buffer.exists():
             checkpoints.load_buffer(model.replay_buffer, run.buffer)  # type: ignore[arg-type]
         refill(model, preset, run)
     else:
-        model = build_model(preset, env, seed, run.root / "tensorboard")
+        model = build_model(preset, env, seed, run.tensorboard)
         if source is not None:
             try:
                 checkpoints.load_model(model, source)
@@ -620,13 +588,11 @@ def prepare(
                 carry_buffer(model, preset, source)
             state = replace(state, next_eval=0)  # validate the starting policy first
         run.checkpoints.mkdir(parents=True, exist_ok=True)  # the run folder, once all is read
-        write_text_atomically(
-            run.root / "config.toml", _config_toml(preset, seed, command, init_from)
-        )
+        write_text_atomically(run.config, _config_toml(preset, seed, command, init_from))
     return Session(RunContext(run, preset, state), model, seed, resume, command)
 
 
-def refill(model: SAC, preset: TrainPreset, run: RunDir) -> None:
+def refill(model: SAC, preset: TrainPreset, run: RunFolder) -> None:
     """A resume whose replay buffer holds fewer than ``learning_starts`` transitions (none
     saved: the run was killed after a validation's checkpoint, which keeps weights only, and
     before a timed one; or one saved nearly empty) waits for the missing ones before it
@@ -689,7 +655,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
     run, preset, state = ctx.run, ctx.preset, ctx.state
     if run.best.exists():  # the best validated policy becomes the run's result
         checkpoints.load_policy(model, run.best)
-    zip_path = run.root / "model.zip"  # SB3 adds .zip to a name without it: the tmp keeps it
+    zip_path = run.model_zip  # SB3 adds .zip to a name without it: the tmp keeps it
     replace_atomically(zip_path, model.save, zip_path.with_name("model.tmp.zip"))
     card = {
         "preset": preset.name,
@@ -700,7 +666,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
         "train_wall_s": state.wall_s,
     }
     actor = ActorPolicy.from_sb3(model, card)
-    actor.save(run.root / "actor")
+    actor.save(run.actor)
     seeds = [TEST_SEED + k for k in range(test_episodes)]
     test = summarize(
         run_episodes(
@@ -721,7 +687,7 @@ def finalize(session: Session, test_episodes: int) -> dict[str, Any]:
         "first_90_wall_s": state.first_90_wall_s,
         "best_validation_success": state.best_success,
     }
-    write_text_atomically(run.root / "eval.json", json.dumps(result, indent=2) + "\n")
+    write_text_atomically(run.eval_json, json.dumps(result, indent=2) + "\n")
     return result
 
 

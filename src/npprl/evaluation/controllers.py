@@ -3,7 +3,6 @@ hold."""
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,8 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.agent import Agent
-from npprl.agents.actor import ActorPolicy
-from npprl.agents.checkpoints import read_policy
+from npprl.agents import run_folder
 from npprl.agents.pretrained import PRETRAINED, load_pretrained
 from npprl.baselines.pi import PIController, PIGains
 from npprl.control.mpc import MPCController, MPCSettings
@@ -132,39 +130,11 @@ def make(
             return actions_from_setpoints(obs["observation"][:, start : start + 5])
 
         return ControllerSpec("hold", hold, True)
-    path = Path(spec)
     try:
-        if path.suffix == ".pt" and path.parent.name == "checkpoints":
-            policy = checkpoint_actor(path.parent.parent, path.stem)
-        else:
-            policy = ActorPolicy.load(actor_dir(path))
+        policy = run_folder.load_actor(Path(spec))
     except FileNotFoundError:
         raise ValueError(
             f"controller {spec!r}: use one of {list(NAMES)}, a folder with "
             "actor.json and actor.pt (a run folder of npprl train) or RUN/checkpoints/NAME.pt"
         ) from None
     return _actor(policy, spec, heatup_rate_limit_c_per_h, temperature_ramp, cooling_interlock)
-
-
-def actor_dir(path: Path) -> Path:
-    """The folder holding actor.json and actor.pt: ``path`` itself or ``path/actor``."""
-    for candidate in (path, path / "actor"):
-        if (candidate / "actor.json").exists() and (candidate / "actor.pt").exists():
-            return candidate
-    raise FileNotFoundError(f"{path}: no actor.json and actor.pt here or in {path / 'actor'}")
-
-
-def checkpoint_actor(
-    run: Path, checkpoint: str = "last", best: ActorPolicy | None = None
-) -> ActorPolicy:
-    """The actor of ``RUN/checkpoints/CHECKPOINT.pt`` in the architecture of ``RUN/actor``
-    (``best``: that actor, loaded already)."""
-    best = best or ActorPolicy.load(run / "actor")
-    actor = copy.deepcopy(best.actor)
-    try:
-        actor.load_sb3(read_policy(run / "checkpoints" / f"{checkpoint}.pt"))
-    except RuntimeError as exc:
-        raise ValueError(
-            f"{run}/checkpoints/{checkpoint}.pt: its actor does not fit {run}/actor ({exc})"
-        ) from None
-    return ActorPolicy(actor, best.card.replace(checkpoint=checkpoint))

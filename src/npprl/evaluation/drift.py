@@ -26,8 +26,8 @@ import numpy as np
 
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.presets import TrainPreset
+from npprl.agents.run_folder import RunFolder, checkpoint_actor
 from npprl.envs.rollout import run_episodes
-from npprl.evaluation.controllers import checkpoint_actor
 from npprl.evaluation.metrics import wilson_interval
 from npprl.files import unwritable_file, write_text_atomically
 from npprl.protocol import TEST_SEED
@@ -57,15 +57,13 @@ def paired_interval(
 
 def measure(run: Path, episodes: int) -> dict[str, Any]:
     """Best and last checkpoint of one run on the same test episodes."""
-    required = ("config.toml", "actor/actor.json", "checkpoints/last.pt", "checkpoints/state.json")
-    for name in required:
-        if not (run / name).exists():
-            raise FileNotFoundError(f"{run / name} missing: not a finished npprl run")
-    preset = TrainPreset.from_toml(run / "config.toml")
-    actor = ActorPolicy.load(run / "actor")
+    folder = RunFolder(run)
+    folder.require(folder.config, folder.actor_card, folder.last, folder.state)
+    preset = TrainPreset.from_toml(folder.config)
+    actor = ActorPolicy.load(folder.actor)
     best = _successes(actor, preset, episodes)
-    last = _successes(checkpoint_actor(run, "last", actor), preset, episodes)
-    state = json.loads((run / "checkpoints" / "state.json").read_text())
+    last = _successes(checkpoint_actor(folder, "last", actor), preset, episodes)
+    state = json.loads(folder.state.read_text())
     out: dict[str, Any] = {"run": str(run), "episodes": episodes}
     for name, s in (("best", best), ("last", last)):
         lo, hi = wilson_interval(int(s.sum()), episodes)

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.agents.actor import ActorPolicy
+from npprl.agents.run_folder import VALUES_CARD, actor_folder
 from npprl.envs import mdp
 from npprl.envs.core import HeatupCore
 from npprl.envs.reference import ramped
@@ -200,8 +201,8 @@ def load_actor(source: str) -> tuple[ActorPolicy, ValueSplit | None]:
     if source == "pretrained" or source.startswith("pretrained:"):
         folder = pretrained_dir(source.partition(":")[2] or PRETRAINED)
     else:
-        folder = controllers.actor_dir(Path(source))
-    split = ValueSplit.load(folder) if (folder / "values.json").exists() else None
+        folder = actor_folder(Path(source))
+    split = ValueSplit.load(folder) if (folder / VALUES_CARD).exists() else None
     return ActorPolicy.load(folder), split
 
 

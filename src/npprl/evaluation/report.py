@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from npprl.agents.actor import ActorPolicy
+from npprl.agents.run_folder import RunFolder
 from npprl.envs.rollout import run_episodes
 from npprl.evaluation import plots
 from npprl.protocol import TEST_SEED
@@ -86,7 +87,8 @@ def _explained(actor: ActorPolicy, run: Path, d: Path) -> list[str]:
         return [*parts, f"<p>Not available: {html.escape(str(exc))} (the explain extra).</p>"]
     from npprl.explain.values import ValueSplit
 
-    split = ValueSplit.load(run / "actor") if (run / "actor" / "values.json").exists() else None
+    folder = RunFolder(run)
+    split = ValueSplit.load(folder.actor) if folder.values_card.exists() else None
     for suite, k in EXPLAINED:
         result = ex.explain_episode(actor, suite, k, steps=EXPLAIN_STEPS)
         summary = result.summary()
@@ -111,11 +113,12 @@ def _explained(actor: ActorPolicy, run: Path, d: Path) -> list[str]:
 
 def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
     """Write RUN/report.html (or ``out``) and return its path."""
-    for required in ("config.toml", "progress.csv", "actor/actor.json"):
-        if not (run / required).exists():
-            raise FileNotFoundError(f"{run / required} missing: not an npprl train run folder")
-    out = out or run / "report.html"
-    actor = ActorPolicy.load(run / "actor")
+    folder = RunFolder(run)
+    folder.require(
+        folder.config, folder.progress, folder.actor_card, what="an npprl train run folder"
+    )
+    out = out or folder.report
+    actor = ActorPolicy.load(folder.actor)
     seeds = [TEST_SEED + k for k in range(episodes)]
     eps = run_episodes(
         lambda o: actor.predict(o)[0],
@@ -130,24 +133,22 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
         parts.append("<h2>Training</h2>")
         parts.append(
             _img(
-                plots.training_curves(run / "progress.csv", d / "curves.png"),
+                plots.training_curves(folder.progress, d / "curves.png"),
                 "Episode reward by term during training (paper Fig. 4)",
             )
         )
-        if (run / "validation.csv").exists():
-            with (run / "validation.csv").open() as fh:
+        if folder.validation.exists():
+            with folder.validation.open() as fh:
                 rows = list(csv.reader(fh))
             parts.append("<h3>Validation (fixed episodes, deterministic)</h3>")
             parts.append(_table([[float(c) for c in r] for r in rows[1:]], rows[0]))
-        if (run / "eval.json").exists():
-            ev = json.loads((run / "eval.json").read_text())
+        if folder.finished:
+            ev = folder.read_eval()
             parts.append("<h2>Test on unseen episodes</h2>")
             parts.append(
                 _table([[k, v] for k, v in ev.get("test", {}).items()], ["metric", "value"])
             )
-        suites = (
-            sorted((run / "evaluation").glob("*.json")) if (run / "evaluation").exists() else []
-        )
+        suites = sorted(folder.evaluation.glob("*.json")) if folder.evaluation.exists() else []
         if suites:
             loaded = {p.stem: json.loads(p.read_text()) for p in suites}
             results = {s: data["metrics"] for s, data in loaded.items()}
@@ -207,7 +208,7 @@ def write_report(run: Path, out: Path | None = None, episodes: int = 8) -> Path:
             )
         parts += _explained(actor, run, d)
     parts.append("<h2>Configuration</h2>")
-    parts.append(f"<pre>{html.escape((run / 'config.toml').read_text())}</pre>")
+    parts.append(f"<pre>{html.escape(RunFolder(run).config.read_text())}</pre>")
     style = (
         "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
         "img{max-width:100%}table{border-collapse:collapse;margin:1em 0}"

@@ -30,6 +30,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from npprl.agents.run_folder import RunFolder
 from npprl.evaluation.suites import SUITES
 
 EVALUATION = "evaluation"
@@ -108,8 +109,8 @@ def table(
 
 def _own(run: Path) -> str:
     try:
-        evaluation = json.loads((run / "eval.json").read_text())
-        with (run / "validation.csv").open() as fh:
+        evaluation = RunFolder(run).read_eval()
+        with RunFolder(run).validation.open() as fh:
             rows = list(csv.DictReader(fh))
     except (OSError, ValueError):
         return "— | — | —"
@@ -189,8 +190,8 @@ def iqm_table(
 
 def _last_minus_best(run: Path) -> float | None:
     try:
-        evaluation = json.loads((run / "eval.json").read_text())
-        with (run / "validation.csv").open() as fh:
+        evaluation = RunFolder(run).read_eval()
+        with RunFolder(run).validation.open() as fh:
             rows = list(csv.DictReader(fh))
     except (OSError, ValueError):
         return None

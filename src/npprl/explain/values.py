@@ -33,6 +33,7 @@ from npprl.agents.actor import (
     load_state,
     save_module,
 )
+from npprl.agents.run_folder import RunFolder
 from npprl.envs import mdp
 from npprl.envs.vector import HeatupVectorEnv
 from npprl.protocol import EPISODE_STEPS
@@ -256,15 +257,15 @@ def run_critic(run: str | Path) -> Any:
     from npprl.agents.training import build_model
     from npprl.agents.vec_env import SB3HeatupVecEnv
 
-    run = Path(run)
-    preset = TrainPreset.from_toml(run / "config.toml")
+    folder = RunFolder(Path(run))
+    preset = TrainPreset.from_toml(folder.config)
     env = SB3HeatupVecEnv(
         num_envs=1,
         observe_devices=preset.observe_devices,
         observe_rate_limit=preset.observe_rate_limit,
     )
     model = build_model(preset.replace(buffer_size=preset.learning_starts + 1), env, 0, None)
-    load_policy(model, run / "checkpoints" / "best.pt")
+    load_policy(model, folder.best)
     return sb3_critic(model)
 
 
@@ -277,11 +278,10 @@ def fit_run(run: str | Path, episodes: int = 64) -> ValueSplit:
     run = Path(run)
     if episodes < 2:
         raise ValueError(f"episodes = {episodes}: need at least 2")
-    for required in ("config.toml", "checkpoints/best.pt", "actor/actor.json"):
-        if not (run / required).exists():
-            raise FileNotFoundError(f"{run / required} missing: not an npprl train run folder")
-    preset = TrainPreset.from_toml(run / "config.toml")
-    policy = ActorPolicy.load(run / "actor")
+    folder = RunFolder(run)
+    folder.require(folder.config, folder.best, folder.actor_card, what="an npprl train run folder")
+    preset = TrainPreset.from_toml(folder.config)
+    policy = ActorPolicy.load(folder.actor)
     split = fit(policy, preset.gamma, preset.task, preset.reward, episodes=episodes)
     check = rollouts(
         policy,
@@ -300,5 +300,5 @@ def fit_run(run: str | Path, episodes: int = 64) -> ValueSplit:
         "mean_actual_return": float(check.returns.sum(axis=1).mean()),
     }
     split.meta["run"] = str(run)
-    split.save(run / "actor")
+    split.save(folder.actor)
     return split

@@ -22,6 +22,7 @@ from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 from npprl.agents.presets import TrainPreset
 from npprl.agents.presets import get as get_preset
+from npprl.agents.run_folder import RunFolder
 from npprl.files import read_json_object, write_text_atomically
 
 PLAN_VERSION = 2
@@ -258,4 +259,4 @@ def load_plan(root: Path) -> SweepPlan:
 
 def finished(root: Path, trial: Trial) -> bool:
     """A trial is finished when its run folder has its result (eval.json)."""
-    return (root / "runs" / trial.name / "eval.json").is_file()
+    return RunFolder(root / "runs" / trial.name).finished

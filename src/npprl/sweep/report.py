@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.agents.presets import TrainPreset
+from npprl.agents.run_folder import RunFolder
 from npprl.evaluation.stats import estimates, iqm_by_task
 from npprl.files import read_json_object, write_text_atomically
 from npprl.protocol import EVALUATION_SEED
@@ -82,7 +83,7 @@ class Entry:
         if self.recorded is not None:
             return True
         if self.standalone:
-            return (self.root / "eval.json").is_file()
+            return RunFolder(self.root).finished
         return finished(self.root, self.trial)
 
 
@@ -118,7 +119,7 @@ def pool(roots: Sequence[Path]) -> Pool:
     for root in roots:
         if _is_record(root):
             continue
-        if (root / "sweep.json").is_file() or not (root / "config.toml").is_file():
+        if (root / "sweep.json").is_file() or not RunFolder(root).config.is_file():
             plans.append((root, load_plan(root)))
     first = plans[0][1]
     for root, plan in plans:
@@ -245,7 +246,7 @@ def _trial_of_run(
 ) -> Trial:
     """The trial an ``npprl train`` run folder counts as: the variant whose preset (the pooled
     sweeps' preset with the variant's changes) equals the one in its config.toml."""
-    path = run / "config.toml"
+    path = RunFolder(run).config
     try:
         with path.open("rb") as fh:
             seed = tomllib.load(fh)["seed"]
@@ -258,7 +259,7 @@ def _trial_of_run(
     for name, wanted in presets.items():
         changes = variants[name]
         if trained == wanted:
-            data = read_json_object(run / "eval.json")
+            data = read_json_object(RunFolder(run).eval_json)
             episodes = None if data is None else data.get("test", {}).get("episodes")
             if episodes is not None and int(episodes) != plan.test_episodes:
                 raise ValueError(
@@ -292,13 +293,13 @@ def task_scores(
             )
             continue
         run = entry.run
-        data = read_json_object(run / "eval.json") or {}
+        data = read_json_object(RunFolder(run).eval_json) or {}
         scores = {TEST_TASK: float(data["test"]["success_rate"])}
         for suite in suites:
-            cache = run / "evaluation" / f"sweep-{suite}-{episodes}.json"
+            cache = RunFolder(run).evaluation / f"sweep-{suite}-{episodes}.json"
             result = read_json_object(cache) or _evaluated(run, suite, episodes)
             if result is None:
-                result = evaluate(str(run / "actor"), suite, episodes, EVALUATION_SEED)
+                result = evaluate(str(RunFolder(run).actor), suite, episodes, EVALUATION_SEED)
                 result.pop("episodes", None)
                 cache.parent.mkdir(parents=True, exist_ok=True)
                 write_text_atomically(cache, json.dumps(result, indent=1) + "\n")
@@ -332,7 +333,7 @@ def _curve(entry: Entry) -> dict[int, float]:
     neither)."""
     if entry.recorded is not None:
         return entry.recorded.curve
-    path = entry.run / "validation.csv"
+    path = RunFolder(entry.run).validation
     if not path.is_file():
         return {}
     with path.open() as fh:
@@ -345,11 +346,11 @@ def _evaluated(run: Path, suite: str, episodes: int) -> dict[str, Any] | None:
     episodes, no shield, no command filter, this schema), else None."""
     from npprl.evaluation.run import SCHEMA
 
-    result = read_json_object(run / "evaluation" / f"{suite}.json")
+    result = read_json_object(RunFolder(run).evaluation / f"{suite}.json")
     if result is None:
         return None
     try:
-        mine = {run.resolve(), (run / "actor").resolve()}
+        mine = {run.resolve(), RunFolder(run).actor.resolve()}
         same = (
             result.get("schema") == SCHEMA
             and Path(str(result.get("controller"))).resolve() in mine

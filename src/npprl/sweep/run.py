@@ -53,14 +53,15 @@ def trial_main(config: dict[str, Any]) -> None:
     import torch as th
     from ray import tune
 
-    from npprl.agents.training import RunDir, train
+    from npprl.agents.run_folder import RunFolder
+    from npprl.agents.training import train
 
     root = Path(config["root"])
     plan = load_plan(root)
     trial = next(t for t in plan.trials if t.name == config["trial"])
     th.set_num_threads(int(config["threads"]))
     out = root / "runs" / trial.name
-    run = RunDir(out)
+    run = RunFolder(out)
     # a checkpoint is whole once its state.json is written (the last of its files): a
     # worker killed while saving its first one left weights without it, and starts anew
     resume = run.last.is_file() and run.state.is_file()
@@ -92,7 +93,7 @@ def trial_main(config: dict[str, Any]) -> None:
         if result["interrupted"]:
             _note_attempt(root, trial, status="interrupted", ended=time.time())
             raise RuntimeError(f"trial {trial.name} interrupted at {result['timesteps']} steps")
-    data = read_json_object(out / "eval.json") or {}
+    data = read_json_object(RunFolder(out).eval_json) or {}
     test = data.get("test", {})
     _note_attempt(root, trial, status="finished", ended=time.time())
     tune.report(
