@@ -35,13 +35,13 @@ test-fast: venv
 	$(PY) -m pytest -m "not slow"
 
 lint: venv
-	$(VENV)/bin/ruff check src tests
-	$(VENV)/bin/ruff format --check src tests
+	$(VENV)/bin/ruff check src scripts tests
+	$(VENV)/bin/ruff format --check src scripts tests
 	$(VENV)/bin/mypy
 
 format: venv
-	$(VENV)/bin/ruff format src tests
-	$(VENV)/bin/ruff check --fix src tests
+	$(VENV)/bin/ruff format src scripts tests
+	$(VENV)/bin/ruff check --fix src scripts tests
 
 bench: venv
 	$(PY) -m npprl.bench.plant
@@ -107,9 +107,9 @@ sweep: venv
 	$(PY) -m npprl.cli sweep-report $(SWEEP) --suites $(SUITES) --episodes $(EPISODES)
 
 plant-report: venv
-	$(PY) -m npprl.plant.report --out docs
-	$(PY) -m npprl.plant.validation --out docs
-	$(PY) -m npprl.evaluation.reachability --out docs
+	$(PY) -m scripts.plant_report --out docs
+	$(PY) -m scripts.plant_validation --out docs
+	$(PY) -m scripts.reachability --out docs
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -75,7 +75,7 @@ def test_tiny_run_writes_the_whole_run_folder(tmp_path: Path) -> None:
     assert np.array_equal(checkpoint_actor(out, "best").predict(obs)[0], shipped)
     drift_json = tmp_path / "drift.json"
     drift = subprocess.run(
-        [sys.executable, "-m", "npprl.evaluation.drift", str(out), "--episodes", "3",
+        [sys.executable, "-m", "scripts.drift", str(out), "--episodes", "3",
          "--json", str(drift_json)],
         capture_output=True, text=True, timeout=300, check=False,
         env={**os.environ, "OMP_NUM_THREADS": "1"},
@@ -341,7 +341,7 @@ def test_bad_cli_input_is_refused(tmp_path: Path) -> None:
 def test_drift_refuses_what_is_not_a_finished_run(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from npprl.evaluation import drift
+    from scripts import drift
 
     assert drift.main([str(tmp_path), "--episodes", "3"]) == 2
     with pytest.raises(SystemExit):

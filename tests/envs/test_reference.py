@@ -12,13 +12,14 @@ from typing import Any
 import numpy as np
 import pytest
 from numpy.typing import NDArray
+from scripts import tune_ramp
 
 from npprl import cli
 from npprl.agents.actor import ActorPolicy
 from npprl.agents.pretrained import pretrained_dir
 from npprl.envs.mdp import denormalize_goal, normalize_goal
 from npprl.envs.reference import TemperatureRamp, check_ramp, ramped
-from npprl.evaluation import controllers, tune_ramp
+from npprl.evaluation import controllers
 from npprl.evaluation.run import evaluate
 
 

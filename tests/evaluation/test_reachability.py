@@ -1,7 +1,8 @@
 from __future__ import annotations
 
+from scripts.reachability import Cell, grid, reachability, summary
+
 from npprl.envs import mdp
-from npprl.evaluation.reachability import Cell, grid, reachability, summary
 
 
 def test_grid_covers_the_task_and_drops_what_the_pt_band_refuses() -> None:

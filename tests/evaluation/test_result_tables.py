@@ -9,8 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
-from npprl.evaluation import results, safety
+from scripts import results, safety
 
 
 def _fake_evaluate(calls: list[tuple[str, str, int, bool]]) -> Any:

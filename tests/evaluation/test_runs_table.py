@@ -6,9 +6,9 @@ import json
 from pathlib import Path
 
 import pytest
+from scripts.runs_table import main, table
 
 from npprl import cli
-from npprl.evaluation.runs_table import main, table
 
 
 def test_table_shows_each_runs_cells_and_dashes_for_the_rest(
@@ -66,7 +66,8 @@ def test_iqm_over_runs_is_rliables_with_the_worst_run_and_the_validation_gap(
     tmp_path: Path,
 ) -> None:
     pytest.importorskip("rliable")
-    from npprl.evaluation.runs_table import iqm_table
+    from scripts.runs_table import iqm_table
+
     from npprl.evaluation.suites import SUITES
 
     rates = [0.2, 0.6, 0.7, 0.8, 1.0]  # IQM of five runs: the middle three, weighted

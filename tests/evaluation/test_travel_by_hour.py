@@ -1,4 +1,4 @@
-"""Device travel by hour, from operating records (npprl.evaluation.travel_by_hour)."""
+"""Device travel by hour, from operating records (scripts.travel_by_hour)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scripts import travel_by_hour as tbh
 
-from npprl.evaluation import travel_by_hour as tbh
 from npprl.evaluation.run import evaluate
 from npprl.plant import DEVICES
 

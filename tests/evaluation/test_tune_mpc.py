@@ -5,8 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
+from scripts import tune_mpc
 
-from npprl.evaluation import suites, tune_mpc
+from npprl.evaluation import suites
 from npprl.protocol import TUNING_SEED
 
 

@@ -7,11 +7,11 @@ target the PT curve allows, and the heater raises it (plant-model.md, hot-condit
 from __future__ import annotations
 
 import pytest
+from scripts.plant_report import hot_rows
 
 from npprl.envs.mdp import TOLERANCE, pressure_range_at
 from npprl.plant import Plant, PlantParams
 from npprl.plant.capability import holding_problem, lowest_holdable_temperature_c
-from npprl.plant.report import hot_rows
 from tests.plant.helpers import devices, hold
 
 HOT = [(150.0, 22.0), (150.0, 40.0), (178.0, 22.0), (178.0, 40.0)]

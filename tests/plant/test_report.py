@@ -1,8 +1,8 @@
 from __future__ import annotations
 
 import pytest
-
-from npprl.plant.report import fill, parameter_table
+from scripts.markdown import fill
+from scripts.plant_report import parameter_table
 
 
 def test_parameter_table_lists_every_field_with_units() -> None:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from scripts.plant_validation import table
 
-from npprl.plant.validation import LEVEL_END_PCT, PRESSURE, partially_full_insurge, table
+from npprl.plant.validation import LEVEL_END_PCT, PRESSURE, partially_full_insurge
 
 
 def test_insurge_mass_bookkeeping_matches_the_measured_level() -> None:

@@ -21,7 +21,7 @@ alone.
 ``--temperature-ramp F`` ships the actor with a rate-aware temperature reference
 (``actor.json``'s ``temperature_ramp``, ``npprl.envs.reference``): under a heat-up-rate
 limit, ``npprl evaluate`` gives the agent a temperature goal that ramps at F of the limit
-(choose F with ``python -m npprl.evaluation.tune_ramp``, on the tuning seeds). It is not in
+(choose F with ``python -m scripts.tune_ramp``, on the tuning seeds). It is not in
 the network nor the ONNX graph: it needs the limit, which the observation does not carry.
 
 ``--cooling-interlock`` ships the actor with its heater-spray interlock while cooling on
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> None:
         type=float,
         metavar="F",
         help="ship a temperature reference that ramps at F (0.1-1) of a heat-up-rate limit "
-        "(npprl.envs.reference; choose F with python -m npprl.evaluation.tune_ramp)",
+        "(npprl.envs.reference; choose F with python -m scripts.tune_ramp)",
     )
     parser.add_argument(
         "--cooling-interlock",

@@ -15,7 +15,7 @@ temperature (an engineer would not chase a target the limits forbid yet).
 
 Anti-windup by conditional integration: the integral stops growing while the output is
 saturated in the direction the error pushes. One set of gains for every scenario, tuned on
-the model by ``python -m npprl.evaluation.tune`` (docs/results.md).
+the model by ``python -m scripts.tune`` (docs/results.md).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from npprl.plant import pt_bounds
 class PIGains:
     """Gains per 60-s step; errors in kg/cm², %, °C; outputs in setpoint units [0, 1].
 
-    Defaults: the result of ``python -m npprl.evaluation.tune --episodes 30 --rounds 1``
+    Defaults: the result of ``python -m scripts.tune --episodes 30 --rounds 1``
     from the hand-set start (0.15, 0.02, 0.05, 0.004, 0.06, 0.004) on the plant with staged
     backup heaters (docs/results.md)."""
 

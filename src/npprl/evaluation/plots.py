@@ -19,10 +19,20 @@ from npprl.envs import mdp
 from npprl.envs.core import TRACE_COLUMNS
 from npprl.plant import DEVICES, pt_bounds
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT, violation
-from npprl.plant.report import draw_pt_limits
 
 COLUMN = {name: j for j, name in enumerate(TRACE_COLUMNS)}
 STYLE: Any = {"font.size": 9, "axes.grid": True, "grid.alpha": 0.3, "savefig.dpi": 150}
+
+
+def draw_pt_limits(ax: Any, color: str = "0.9", label: str = "allowed (PT curve)") -> None:
+    """Shade the allowed band of the PT limit curve (37–260 °C, the upper bound cut at 80
+    kg/cm²) on a matplotlib Axes, bounded by red lines: the one PT figure of every plot."""
+    t = np.linspace(37.0, 260.0, 300)
+    lo, hi = pt_bounds(t)
+    top = np.minimum(hi, 80.0)
+    ax.fill_between(t, lo, top, color=color, label=label)
+    ax.plot(t, lo, "r", lw=1)
+    ax.plot(t, top, "r", lw=1)
 
 
 def operating_record(record: NDArray[np.float64], path: Path, title: str = "") -> Path:

@@ -1,6 +1,6 @@
 """External check: the model against a measured pressurizer insurge transient.
 
-    python -m npprl.plant.validation
+    python -m scripts.plant_validation [--out docs]      (the table of docs/plant-model.md)
 
 The data are the MIT low-pressure pressurizer experiments of S. N. Kim (PhD thesis, MIT,
 1984), "Partially Full Insurge" test (thesis section 3.4.2 and Appendix A, Figs. A.1 and A.2),
@@ -20,10 +20,8 @@ time is the plant's. Nothing is fitted.
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -145,34 +143,3 @@ def partially_full_insurge(substeps: int = 10) -> Comparison:
         raise RuntimeError(f"the rig left the model's validity: {plant.invalid_reason[0]}")
     model = np.interp(PRESSURE[:, 0], times, pressures)
     return Comparison(PRESSURE[:, 0], PRESSURE[:, 1], model, float(plant.level_pct[0]))
-
-
-def table(c: Comparison) -> str:
-    lines = ["| time [s] | measured [kPa] | model [kPa] |", "|---|---|---|"]
-    for t, m, p in zip(c.time_s, c.measured_pa, c.model_pa, strict=True):
-        lines.append(f"| {t:.0f} | {m / 1e3:.0f} | {p / 1e3:.0f} |")
-    lines.append(
-        f"\nFinal level: model {c.model_level_end_pct:.1f} %, measured {LEVEL_END_PCT:.1f} %. "
-        f"Pressure rise at the measured peak: model / measured = {c.peak_rise_ratio:.1f}."
-    )
-    return "\n".join(lines) + "\n"
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument(
-        "--out", type=Path, default=None, help="docs folder whose plant-model.md to fill"
-    )
-    args = parser.parse_args(argv)
-    text = table(partially_full_insurge())
-    print(text)
-    if args.out is not None:
-        from npprl.plant.report import fill
-
-        doc = args.out / "plant-model.md"
-        doc.write_text(fill(doc.read_text(), "validation", text))
-        print(f"wrote {doc}")
-
-
-if __name__ == "__main__":
-    main()

@@ -1,6 +1,6 @@
 """Screenshot of the console for the docs: the shipped agent on the paper's cooldown.
 
-    python -m npprl.console.screenshot docs/figures/console.png
+    python -m scripts.console_screenshot docs/figures/console.png
 
 Starts the console on a free loopback port, loads the cooldown-a scenario, runs it at full
 speed for a while, and photographs it with Debian's Chromium through Playwright.

@@ -1,6 +1,6 @@
 """Regenerate docs/results.md's tables and figures: every controller on every suite.
 
-    python -m npprl.evaluation.results [--episodes 100] [--out docs] [--run runs/fast-seed0]
+    python -m scripts.results [--episodes 100] [--out docs] [--run runs/fast-seed0]
         [--controllers mpc ...] [--suites table1 ...]
 
 Controllers: the shipped agent (``pretrained``), the tuned PI, the MPC, random. With
@@ -26,8 +26,8 @@ from npprl.evaluation import plots, suites
 from npprl.evaluation.controllers import make
 from npprl.evaluation.run import evaluate
 from npprl.files import read_json_object, write_text_atomically
-from npprl.plant.report import fill
 from npprl.protocol import EVALUATION_SEED
+from scripts.markdown import fill
 
 CONTROLLERS = {
     "agent (SAC+HER)": "pretrained",

@@ -1,7 +1,7 @@
 """Device travel by hour of the episode, from operating records.
 
     npprl evaluate --controller C --suite S --episodes N --records DIR
-    python -m npprl.evaluation.travel_by_hour DIR [DIR ...] [--plot PNG [--episode SEED]]
+    python -m scripts.travel_by_hour DIR [DIR ...] [--plot PNG [--episode SEED]]
 
 For each folder of per-second records (``npprl evaluate --records``), the mean travel per
 episode of each device (the sum of its setpoint changes, in full strokes) in each hour of

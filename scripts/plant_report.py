@@ -1,6 +1,6 @@
 """The plant model's behaviour table and response figures, regenerated from the model.
 
-    python -m npprl.plant.report --out docs
+    python -m scripts.plant_report --out docs
 
 fills the generated sections of ``docs/plant-model.md`` (the parameter table; the
 behaviour table with this model's numbers at 50%, 30% and 90% level, for the table's own
@@ -12,16 +12,16 @@ under ``docs/figures/``. Needs matplotlib.
 from __future__ import annotations
 
 import argparse
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from npprl.plant import DEVICES, Plant, PlantParams, pt_bounds, water
+from npprl.evaluation.plots import draw_pt_limits
+from npprl.plant import DEVICES, Plant, PlantParams, water
 from npprl.plant.limits import LEVEL_MAX_PCT, LEVEL_MIN_PCT
+from scripts.markdown import fill
 
 BASE = {"charging": 0.5, "letdown": 0.5, "heater": 0.5, "rhr_hx_discharge": 0.5, "spray": 0.3}
 TABLE_PARAMS = PlantParams(backup_heaters_staged=False)
@@ -174,25 +174,6 @@ def parameter_table() -> str:
     for name, default, unit, note in PlantParams.table():
         lines.append(f"| `{name}` | {default} | {unit} | {note} |")
     return "\n".join(lines) + "\n"
-
-
-def draw_pt_limits(ax: Any, color: str = "0.9", label: str = "allowed (PT curve)") -> None:
-    """Shade the allowed band of the PT limit curve (37–260 °C, the upper bound cut at 80
-    kg/cm²) on a matplotlib Axes, bounded by red lines: the one PT figure of every plot."""
-    t = np.linspace(37.0, 260.0, 300)
-    lo, hi = pt_bounds(t)
-    top = np.minimum(hi, 80.0)
-    ax.fill_between(t, lo, top, color=color, label=label)
-    ax.plot(t, lo, "r", lw=1)
-    ax.plot(t, top, "r", lw=1)
-
-
-def fill(doc: str, section: str, body: str) -> str:
-    """Replace the text between ``<!-- begin:SECTION -->`` and ``<!-- end:SECTION -->``."""
-    pattern = re.compile(rf"(<!-- begin:{section} -->\n).*?(<!-- end:{section} -->)", re.S)
-    if not pattern.search(doc):
-        raise ValueError(f"no generated section {section!r} in the document")
-    return pattern.sub(lambda m: m.group(1) + body + m.group(2), doc)
 
 
 def _trace(

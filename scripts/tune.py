@@ -1,6 +1,6 @@
 """Tune the PI gains on the model: coordinate search over multipliers.
 
-    python -m npprl.evaluation.tune [--episodes 40] [--rounds 2]
+    python -m scripts.tune [--episodes 40] [--rounds 2]
 
 Method: start from the hand-set gains HAND_SET; for each gain in turn try x0.5 and x2 and keep
 the best by score = success rate − 2 × violation rate (ties: higher mean return) over a

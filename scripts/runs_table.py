@@ -2,7 +2,7 @@
 
     make evaluate CONTROLLER=RUN EVAL_OUT=RUN/evaluation        # per run, first
     npprl evaluate --controller RUN --suite S --shield --json RUN/evaluation/S-shield.json
-    python -m npprl.evaluation.runs_table RUN [RUN ...] [--results docs/results.json] [--iqm]
+    python -m scripts.runs_table RUN [RUN ...] [--results docs/results.json] [--iqm]
         [--time] [--names NAME ...] [--evaluation FOLDER] [--fill docs/results.md:SECTION]
 
 Prints one markdown table: per suite, each run's success, violations and device travel per
@@ -243,7 +243,7 @@ def main(argv: list[str] | None = None) -> None:
     if doc is None:
         print(text)
         return
-    from npprl.plant.report import fill
+    from scripts.markdown import fill
 
     try:
         doc.write_text(fill(doc.read_text(), str(section), text + "\n"))

@@ -1,6 +1,6 @@
 """Reachability map: which targets can a controller meet, from each of the paper's snapshots?
 
-    python -m npprl.evaluation.reachability [--controller pi] [--out docs]
+    python -m scripts.reachability [--controller pi] [--out docs]
 
 A grid over target pressure, level and temperature that covers the paper's sampling ranges
 (P 20–35 kg/cm², V 20–60 %, T 110–180 °C) and Table 1's final conditions (P 30–45 kg/cm²,
@@ -206,7 +206,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"wrote {figure(result, args.out / 'figures' / f'{stem}.png')}")
     doc = args.out / "plant-model.md"
     if args.controller == "pi" and doc.exists():
-        from npprl.plant.report import fill
+        from scripts.markdown import fill
 
         doc.write_text(fill(doc.read_text(), "reachability", summary(result)))
         print(f"wrote {doc}")

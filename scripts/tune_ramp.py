@@ -1,6 +1,6 @@
 """Choose an agent's temperature ramp on the tuning seeds (never on the evaluation seeds).
 
-    python -m npprl.evaluation.tune_ramp [--controller pretrained] [--command-gain G]
+    python -m scripts.tune_ramp [--controller pretrained] [--command-gain G]
         [--episodes 100] [--fractions 0.7,0.75,...,1.0] [--json FILE]
 
 Runs the ``tech-spec`` suite's episodes (paper heat-ups under its 28 °C/h heat-up-rate

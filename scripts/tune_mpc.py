@@ -1,6 +1,6 @@
 """Try MPC cost settings on the tuning seeds (never on the evaluation seeds).
 
-    python -m npprl.evaluation.tune_mpc [--edge 2.0] [--suites table1 target-steps]
+    python -m scripts.tune_mpc [--edge 2.0] [--suites table1 target-steps]
         [--episodes 100]
 
 Suite ``S`` uses seeds ``TUNING_SEED + 100_000 * j + k``, with ``j`` its index in

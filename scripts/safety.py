@@ -1,6 +1,6 @@
 """Regenerate docs/safety.md's table: every controller with the shield on every suite.
 
-    python -m npprl.evaluation.safety [--episodes 100] [--out docs]
+    python -m scripts.safety [--episodes 100] [--out docs]
         [--controllers random pi pretrained] [--suites table1 ...]
 
 Cells: each controller (random, the tuned PI, the shipped agent ``pretrained``) through
@@ -25,8 +25,8 @@ from typing import Any
 from npprl.evaluation import suites
 from npprl.evaluation.run import evaluate
 from npprl.files import read_json_object, write_text_atomically
-from npprl.plant.report import fill
 from npprl.protocol import EVALUATION_SEED
+from scripts.markdown import fill
 
 CONTROLLERS = {"random": "random", "pi": "PI", "pretrained": "agent (`pretrained`)"}
 """Controller spec -> its label in the table."""

@@ -1,6 +1,6 @@
 """Late drift measured on test episodes: each run's last checkpoint against its best.
 
-    python -m npprl.evaluation.drift RUN [RUN ...] [--episodes 100] [--json OUT]
+    python -m scripts.drift RUN [RUN ...] [--episodes 100] [--json OUT]
 
 A run keeps the policy of its best validation (``checkpoints/best.pt``, exported as
 ``RUN/actor``) and of its last step (``checkpoints/last.pt``). Validation compares them on

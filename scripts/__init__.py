@@ -1,0 +1,1 @@
+"""Studies and doc generators: run from the repository root, python -m scripts.NAME."""
