@@ -70,7 +70,7 @@ def test_actors_are_found_in_a_run_or_an_actor_folder(tmp_path: Path) -> None:
     obs, _ = HeatupVectorEnv(num_envs=2, **load_pretrained().card.env_kwargs).reset(seed=0)
     ours = load_actor(run.root).predict(obs)[0]
     np.testing.assert_array_equal(ours, load_pretrained().predict(obs)[0])
-    with pytest.raises(FileNotFoundError, match="no actor.json and actor.pt"):
+    with pytest.raises(FileNotFoundError, match=r"no actor\.json and actor\.pt"):
         actor_folder(tmp_path)
 
 
