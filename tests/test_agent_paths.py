@@ -5,6 +5,7 @@ acts)."""
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -51,8 +52,10 @@ def plan() -> suites.SuiteEpisodes:
     return suites.SuiteEpisodes(SEEDS, options, heatup_rate_limit_c_per_h=LIMIT)
 
 
+@functools.cache
 def evaluated(shielded: bool = False) -> list[NDArray[np.float64]]:
-    """The records of ``npprl evaluate``'s path (``run_suite``)."""
+    """The records of ``npprl evaluate``'s path (``run_suite``), run once per test session
+    (the tests only read them)."""
     guard = shield_for(LIMIT) if shielded else None
     spec = controllers.make("pretrained", EVALUATION_SEED, LIMIT)
     eps, _ = run_suite(spec, plan(), EVALUATION_SEED, guard, record=True)

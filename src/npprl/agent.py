@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 
 from npprl.envs import mdp
 from npprl.envs.core import HeatupConfig, HeatupCore
-from npprl.envs.reference import check_ramp
+from npprl.envs.reference import advance, check_ramp, rise_per_decision_c
 from npprl.protocol import DECISION_S
 from npprl.registration import ENV_ID
 
@@ -56,8 +56,6 @@ MAX_WIDTH = 4096
 COOLING_BAND_C = float(mdp.TOLERANCE[2])
 """How far [°C] the temperature goal must be below the measured temperature for the cooling
 interlock to act: the temperature objective's band."""
-RULES = ("observe_devices", "observe_rate_limit", "command_gain", "temperature_ramp",
-         "cooling_interlock")  # fmt: skip
 ARCHITECTURE = ("observation_dim", "hidden")
 INPUTS = ("observation", "achieved_goal", "desired_goal")
 """The network's inputs, in order (the keys of a goal observation)."""
@@ -217,16 +215,6 @@ def interlocked(
     return out
 
 
-def commanded(
-    action: NDArray[np.float32], observation: NDArray[np.float32], gain: float, column: int
-) -> NDArray[np.float32]:
-    """(n, 5) actions after the command filter of ``gain``, from the device positions at
-    ``observation[:, column:column + 5]``."""
-    here = np.float32(2.0) * observation[:, column : column + action.shape[1]] - np.float32(1.0)
-    step = np.clip(action, np.float32(-1.0), np.float32(1.0)) - here
-    return (here + np.float32(gain) * step).astype(np.float32, copy=False)
-
-
 class Ramp:
     """The temperature ramp of each plant of a batch, kept per plant time: a second call at
     the same plant time gives the same goal (explaining a decision does not move it), a
@@ -263,13 +251,15 @@ class Ramp:
         gap = time_s - self.time_s
         restart = (time_s <= 0.0) | (gap < 0.0) | (gap > 1.5 * DECISION_S)
         base = np.where(restart, np.nan, np.where(gap == 0.0, self.base, self.value))
-        # as npprl.envs.reference.TemperatureRamp.step
-        start = np.where(np.isnan(base), current, base)
-        rising = target > start
-        value = np.where(rising, np.minimum(target, start + step_c), target)
+        value = advance(np.where(np.isnan(base), current, base), target, step_c)
         if commit:
             self.time_s, self.base, self.value = time_s.copy(), base, value
         return value
+
+
+def _noise(card: AgentCard) -> np.random.Generator:
+    """The generator of a stochastic agent's noise, seeded by its training seed."""
+    return np.random.default_rng(int(card.provenance.get("seed", 0)))
 
 
 class Agent:
@@ -278,12 +268,10 @@ class Agent:
     single or a batched Dict observation; ``bind`` (``PlantBound``) gives it the plants it
     acts on, so that it reads their heat-up-rate limits."""
 
-    def __init__(self, card: AgentCard, network: Network, seed: int | None = None) -> None:
+    def __init__(self, card: AgentCard, network: Network) -> None:
         self.card = card
         self.network = network
-        self._rng = np.random.default_rng(
-            int(card.provenance.get("seed", 0)) if seed is None else seed
-        )
+        self._rng = _noise(card)
         self._core: HeatupCore | None = None
         self._ramp = Ramp()
 
@@ -313,7 +301,7 @@ class Agent:
         new = copy.copy(self)
         new.card = card
         new._core, new._ramp = None, Ramp()
-        new._rng = np.random.default_rng(int(card.provenance.get("seed", 0)))
+        new._rng = _noise(card)
         new._rebuilt()
         return new
 
@@ -390,7 +378,7 @@ class Agent:
             )
         current = mdp.denormalize_goal(batch["achieved_goal"])
         target = mdp.denormalize_goal(desired)
-        step_c = fraction * limits / 60.0  # as TemperatureRamp.step_c
+        step_c = rise_per_decision_c(fraction, limits)
         target[:, 2] = self._ramp.step(
             core.plant.time_s, step_c, current[:, 2], target[:, 2], commit
         )
@@ -411,7 +399,8 @@ class Agent:
             action = interlocked(action, achieved, desired)
         column = self.card.device_column
         if self.card.command_gain < 1.0 and column is not None:
-            action = commanded(action, x["observation"], self.card.command_gain, column)
+            positions = x["observation"][:, column : column + action.shape[1]]
+            action = mdp.filtered(action, positions, self.card.command_gain)
         return action
 
     def __call__(self, obs: dict[str, NDArray[np.float32]]) -> NDArray[np.float32]:

@@ -86,17 +86,6 @@ class OnnxPolicy(Agent):
         super().__init__(card, OnnxNetwork(self.session))
         self.observation_dim = card.observation_dim
 
-    def predict(
-        self,
-        observation: Any,
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], None]:
-        if not deterministic:
-            raise ValueError("an exported actor holds the deterministic action only")
-        return super().predict(observation, state, episode_start, True)
-
 
 def load_onnx(path: str | Path) -> OnnxPolicy:
     """An exported actor (a file of ``npprl export``)."""

@@ -227,8 +227,7 @@ class ActorPolicy(Agent):
                 f"{list(card.hidden)}: the actor has {dim}, {list(hidden)}"
             )
         super().__init__(card, actor.eval())
-        self.actor = actor
-        self._rebuilt()
+        self._rebuilt()  # self.actor: the PyTorch twin
 
     def _rebuilt(self) -> None:
         """The PyTorch twin with this card's rules (its weights shared with the network)."""

@@ -37,7 +37,8 @@ CHECKPOINT_FILES = frozenset({"last.pt", "best.pt", "replay_buffer.npz", "state.
 OLD_CHECKPOINT_FILES = frozenset({"last.zip", "best.zip", "replay_buffer.pkl"})  # older npprl
 RUN_FILES = frozenset({"config.toml", "progress.csv", "validation.csv", "eval.json",
                        "model.zip", "report.html"})  # fmt: skip
-RUN_FOLDERS = frozenset({"checkpoints", "actor", "tensorboard", "evaluation"})
+CHECKPOINTS = "checkpoints"
+RUN_FOLDERS = frozenset({CHECKPOINTS, "actor", "tensorboard", "evaluation"})
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,7 @@ class RunFolder:
 
     @property
     def checkpoints(self) -> Path:
-        return self.root / "checkpoints"
+        return self.root / CHECKPOINTS
 
     def checkpoint(self, name: str) -> Path:
         """``checkpoints/NAME.pt`` (``last`` or ``best``)."""
@@ -149,7 +150,7 @@ def actor_folder(path: Path) -> Path:
 
 def checkpoint_of(path: Path) -> tuple[RunFolder, str] | None:
     """(the run, the checkpoint's name) for ``RUN/checkpoints/NAME.pt``; None otherwise."""
-    if path.suffix == ".pt" and path.parent.name == RunFolder(Path()).checkpoints.name:
+    if path.suffix == ".pt" and path.parent.name == CHECKPOINTS:
         return RunFolder(path.parent.parent), path.stem
     return None
 

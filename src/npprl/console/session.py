@@ -23,10 +23,10 @@ from npprl.control.shield import Shield, shield_for
 from npprl.envs import mdp, scenarios
 from npprl.envs.core import (
     AGENT_STEP_S,
-    RATE_LIMIT_RANGE_C_PER_H,
     TRACE_COLUMNS,
     HeatupConfig,
     HeatupCore,
+    check_rate_limit,
 )
 from npprl.envs.records import trace_csv
 from npprl.explain import attribute
@@ -113,14 +113,6 @@ def _finite(value: Any) -> Any:
     return value
 
 
-def _checked_limit(value: float | None) -> float | None:
-    """A heat-up-rate limit as a float in RATE_LIMIT_RANGE_C_PER_H (None: none), or a
-    ValueError naming it and the range."""
-    if value is None:
-        return None
-    return mdp.number_in("heatup_rate_limit_c_per_h", value, *RATE_LIMIT_RANGE_C_PER_H)
-
-
 class ConflictError(Exception):
     """A command that does not apply in the session's current state (HTTP 409)."""
 
@@ -192,7 +184,7 @@ class ConsoleSession:
         the MPC, the shield and the agent (its temperature ramp) all act under it."""
         if values is not None and agent is None:
             raise ValueError("value heads given without an agent: load the agent they belong to")
-        self.rate_limit = _checked_limit(heatup_rate_limit_c_per_h)
+        self.rate_limit = check_rate_limit(heatup_rate_limit_c_per_h)
         self.values = values
         self._explained: tuple[bytes, dict[str, Any]] | None = None
         if workdir is None:
@@ -269,7 +261,8 @@ class ConsoleSession:
                 self.core.plant.set_state(backup)
                 raise
             self.seed += 1
-            self._limit_set(options["heatup_rate_limit_c_per_h"])
+            limit = float(self.core.rate_limits[0])  # as the reset checked it
+            self._limit_set(None if np.isnan(limit) else limit)
             self.pi.reset()
             self.mpc.reset()
             self.setpoints = self.core.plant.devices[0].copy()
@@ -320,7 +313,7 @@ class ConsoleSession:
         """Run under a heat-up-rate limit [°C/h] from now on (None: none), and in the
         episodes after this one. A limit the last hour's rise already exceeds is refused:
         it would be broken the moment it is set."""
-        value = _checked_limit(limit_c_per_h)
+        value = check_rate_limit(limit_c_per_h)
         with self.lock:
             rise = float(self.core.plant.temperature_rise_last_hour_c[0])
             if value is not None and rise > value:
@@ -334,12 +327,14 @@ class ConsoleSession:
             )
 
     def _limit_set(self, value: float | None) -> None:
-        """The limit the plant, the PI and the shield run under (the agent and the MPC read
-        it from the plant)."""
-        self.rate_limit = value
+        """The limit the plant runs under (the agent and the MPC read it from the plant); a
+        new one gives the PI and the shield their own (an unchanged one keeps them, and the
+        shield's counts, across resets)."""
         self.core.rate_limits[0] = np.nan if value is None else value
-        self.pi = PIController(None, value)
-        self.shield = self._new_shield()
+        if value != self.rate_limit:
+            self.rate_limit = value
+            self.pi = PIController(None, value)
+            self.shield = self._new_shield()
 
     def set_mode(self, mode: str) -> None:
         if mode not in MODES:

@@ -90,9 +90,7 @@ class HeatupConfig:
             raise ValueError(f"reward = {self.reward!r}: use one of {list(mdp.REWARDS)}")
         mdp.number_in("device_cost_weight", self.device_cost_weight, *DEVICE_COST_WEIGHT_RANGE)
         mdp.number_in("heat_spray_cost", self.heat_spray_cost, *HEAT_SPRAY_COST_RANGE)
-        limit = self.heatup_rate_limit_c_per_h
-        if limit is not None:
-            mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
+        check_rate_limit(self.heatup_rate_limit_c_per_h)
 
     @property
     def observation_names(self) -> tuple[str, ...]:
@@ -121,6 +119,14 @@ HEAT_SPRAY_COST_RANGE = (0.0, 20.0)
 """Allowed operator-reward costs per decision of a full heater against a full spray."""
 RATE_LIMIT_RANGE_C_PER_H = (1.0, 200.0)
 """Allowed heat-up-rate limits [°C/h]."""
+
+
+def check_rate_limit(limit: float | None) -> float | None:
+    """A heat-up-rate limit [°C/h] as a float in RATE_LIMIT_RANGE_C_PER_H (None: none), or a
+    ValueError naming it and the range."""
+    if limit is None:
+        return None
+    return mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
 
 
 def _no_limit(limit: float | None) -> float:
@@ -213,9 +219,7 @@ class HeatupCore:
         )
         self.schedules[i] = self._schedule(options.get("target_schedule"), params)
         limit = options.get("heatup_rate_limit_c_per_h", self.config.heatup_rate_limit_c_per_h)
-        if limit is not None:
-            limit = mdp.number_in("heatup_rate_limit_c_per_h", limit, *RATE_LIMIT_RANGE_C_PER_H)
-        self.rate_limits[i] = _no_limit(limit)
+        self.rate_limits[i] = _no_limit(check_rate_limit(limit))
         self.previous[i] = self.values()[i]
         self.action_clip_count[i] = 0
         self.last_move[i] = 0.0

@@ -207,16 +207,14 @@ class HeatupEnv(gym.Env[dict[str, NDArray[np.float32]], NDArray[np.float32]]):
     def _remember(self) -> None:
         """P, V, T, their targets and the violation code now, for ``render``."""
         if self.render_mode is not None:
-            now = self.core.now()
-            self._seen.append(np.concatenate([now.values[0], self.core.targets[0], now.code[:1]]))
+            self._seen.append(render.rows(self.core)[0])
 
     def render(self) -> NDArray[np.uint8] | None:
         """The operating record so far as an (H, W, 3) image (``render_mode="rgb_array"``);
         None without a render mode."""
         if self.render_mode is None:
             return None
-        seen = np.array(self._seen).reshape(-1, 7)
-        return render.frame(seen[:, :3], seen[:, 3:6], bool(seen[-1:, 6].any()))
+        return render.record_frame(self._seen)
 
     def step(
         self, action: ArrayLike

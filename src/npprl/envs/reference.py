@@ -19,6 +19,8 @@ operator's target, never on the ramp.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -46,6 +48,22 @@ def check_ramp(fraction: float) -> float:
     return value
 
 
+def rise_per_decision_c(
+    fraction: float | NDArray[np.float64], limit_c_per_h: float | NDArray[np.float64]
+) -> Any:
+    """The rise of a ramp at ``fraction`` of ``limit_c_per_h`` per 60-s decision [°C]."""
+    return fraction * limit_c_per_h / 60.0
+
+
+def advance(
+    start: NDArray[np.float64], target: NDArray[np.float64], rise_c: float | NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The ramp after one decision from ``start``: up by ``rise_c`` while the target is above
+    it (never past the target), the target itself as soon as it is not above."""
+    out: NDArray[np.float64] = np.where(target > start, np.minimum(target, start + rise_c), target)
+    return out
+
+
 class TemperatureRamp:
     """The ramped temperature setpoint [°C] of each environment of a batch.
 
@@ -62,7 +80,7 @@ class TemperatureRamp:
     @property
     def step_c(self) -> float:
         """The rise of the ramp per 60-s decision [°C]."""
-        return self.fraction * self.limit_c_per_h / 60.0
+        return float(rise_per_decision_c(self.fraction, self.limit_c_per_h))
 
     def reset(self, mask: NDArray[np.bool_] | None = None) -> None:
         if mask is None:
@@ -76,8 +94,7 @@ class TemperatureRamp:
         if self.value.shape != current.shape:
             self.value = np.full(current.shape, np.nan)
         start = np.where(np.isnan(self.value), current, self.value)
-        rising = target > start
-        self.value = np.where(rising, np.minimum(target, start + self.step_c), target)
+        self.value = advance(start, target, self.step_c)
         return self.value.copy()
 
 

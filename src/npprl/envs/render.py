@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from npprl.envs import mdp
+from npprl.envs.core import HeatupCore
 
 WIDTH, HEIGHT = 480, 360
 """Frame size [pixels]."""
@@ -25,6 +26,20 @@ _TARGET = np.array([20, 90, 200], np.uint8)
 _BAND = np.array([205, 222, 245], np.uint8)
 _VIOLATION = np.array([200, 30, 30], np.uint8)
 _GRID = np.array([225, 225, 225], np.uint8)
+
+
+def rows(core: HeatupCore) -> NDArray[np.float64]:
+    """(n, 7): each plant's P, V, T, its targets and its violation code now, one row of the
+    record ``record_frame`` draws."""
+    now = core.now()
+    out: NDArray[np.float64] = np.column_stack([now.values, core.targets, now.code])
+    return out
+
+
+def record_frame(seen: Sequence[NDArray[np.float64]]) -> NDArray[np.uint8]:
+    """The frame of one plant's rows (``rows``), one per decision so far."""
+    a = np.array(seen).reshape(-1, 7)
+    return frame(a[:, :3], a[:, 3:6], bool(a[-1:, 6].any()))
 
 
 def frame(

@@ -210,21 +210,15 @@ class HeatupVectorEnv(
     def _remember(self) -> None:
         """Each env's P, V, T, targets and violation code now, for ``render``."""
         if self.render_mode is not None:
-            now = self.core.now()
-            rows = np.column_stack([now.values, self.core.targets, now.code])
-            for i in range(self.num_envs):
-                self._seen[i].append(rows[i])
+            for seen, row in zip(self._seen, render.rows(self.core), strict=True):
+                seen.append(row)
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """Each env's operating record of its episode so far (``render_mode="rgb_array"``,
         as ``HeatupEnv.render``); None without a render mode."""
         if self.render_mode is None:
             return None
-        frames = []
-        for seen in self._seen:
-            a = np.array(seen).reshape(-1, 7)
-            frames.append(render.frame(a[:, :3], a[:, 3:6], bool(a[-1:, 6].any())))
-        return tuple(frames)
+        return tuple(render.record_frame(seen) for seen in self._seen)
 
     def compute_reward(
         self, achieved_goal: ArrayLike, desired_goal: ArrayLike, info: Any = None
